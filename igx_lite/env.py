@@ -239,7 +239,8 @@ class TagGame:
         pos[:A] += vel * DT
         v = vel * (1 - DAMPING)
         v += force * DT  # force / mass, with mass 1
-        speed = np.sqrt(np.square(v[:, 0]) + np.square(v[:, 1]))
+        sq = np.square(v)
+        speed = np.sqrt(sq[:, 0] + sq[:, 1])
         too_fast = speed > self.max_speed
         if too_fast.any():
             v[too_fast] = v[too_fast] / speed[too_fast, None] * self.max_speed[too_fast, None]
@@ -258,10 +259,12 @@ class TagGame:
         Every predator gets +10 for every predator-prey contact (shared); each
         prey gets -10 per predator touching it, minus the boundary penalty.
         """
-        caught = self.catches().sum(axis=0).tolist()  # predators touching each prey
-        prey = []
-        for q, (x, y) in enumerate(self.pos[self.n_predators : self.n_agents].tolist()):
-            prey.append(-CATCH_REWARD * caught[q] - boundary_penalty(abs(x)) - boundary_penalty(abs(y)))
+        # Plain Python floats: for a handful of agents this is faster than numpy.
+        caught = [sum(column) for column in zip(*self.catches().tolist())]  # per prey
+        prey = [
+            -CATCH_REWARD * caught[q] - boundary_penalty(abs(x)) - boundary_penalty(abs(y))
+            for q, (x, y) in enumerate(self.pos[self.n_predators : self.n_agents].tolist())
+        ]
         return np.array([CATCH_REWARD * sum(caught)] * self.n_predators + prey)
 
     # -- observations -------------------------------------------------------

@@ -74,7 +74,8 @@ class TagParallelEnv(ParallelEnv):
         pass
 
     def _observations(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        return {a: obs[i, :d].copy() for i, (a, d) in enumerate(zip(self.possible_agents, self.game.obs_dims))}
+        # Views into a fresh array: the game allocates new observations every step.
+        return {a: obs[i, :d] for i, (a, d) in enumerate(zip(self.possible_agents, self.game.obs_dims))}
 
     def _infos(self) -> dict[str, dict]:
         seen = self.game.visibility()

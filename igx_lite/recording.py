@@ -1,0 +1,332 @@
+"""Episodes of the game as a rerun recording (plumbing: a view of what the game produced).
+
+:func:`write_episodes` turns :class:`~igx_lite.rollout.EpisodeTrace` objects into
+one ``.rrd`` file, with no display and no network, and stores a default layout
+(:func:`blueprint`) in it. Open the file with the ``rerun`` command of the venv::
+
+    .venv/bin/rerun path/to/file.rrd                # the native viewer
+    .venv/bin/rerun --serve-web path/to/file.rrd    # the same viewer, in a browser
+
+What you see: on the left the arena, on the right the rewards.
+
+* ``world/arena``: the square [-1, 1]^2; a prey outside it is punished.
+* ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
+  they stand still during an episode and move between episodes.
+* ``world/agents/<name>``: predators (red) and prey (green), circles of their
+  true radius, one position per frame.
+* ``world/view/<name>``: a faint ring of radius ``view_radius`` around each
+  agent: what it can see (absent when the game is fully observable).
+* ``world/trails/<name>``: where the agent has been in the last
+  :data:`TRAIL_FRAMES` frames of the episode.
+* ``rewards/<name>/extrinsic``, and ``rewards/<name>/<key>`` for every key of
+  ``EpisodeTrace.extras`` (e.g. ``intrinsic``): each agent's reward per step.
+* ``episode/return/<name>``: each agent's episode return, one point per episode.
+
+Three timelines index the frames: ``global_step`` (the main one: episodes one
+after another), ``episode`` and ``step`` (the frame within its episode; pick it
+in the time panel to overlay episodes).
+
+Rerun's 2D view draws +y downwards (rerun-io/rerun#1387), so the picture is the
+game mirrored top to bottom; hovering an entity shows its true coordinates.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from igx_lite.env import Scene
+from igx_lite.rollout import EpisodeTrace
+
+TRAIL_FRAMES = 20
+"""A trail shows the agent's positions in the last this many frames of the episode."""
+VIEW_CIRCLE_POINTS = 48
+"""Corners of the polygon that draws an agent's view radius."""
+VIEW_ALPHA = 0.35
+"""Opacity of the view circle (0: invisible, 1: the agent's colour)."""
+VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.006
+"""Half-widths of the lines, in arena units."""
+ARENA_HALF = 1.0
+"""The arena is [-ARENA_HALF, ARENA_HALF]^2, where the prey's boundary penalty grows fast."""
+VIEW_BOUNDS_HALF = 1.5
+"""The 2D view opens on [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2."""
+
+# A closed polygon around the origin with unit radius: (VIEW_CIRCLE_POINTS + 1, 2).
+_angles = np.linspace(0.0, 2.0 * np.pi, VIEW_CIRCLE_POINTS + 1)
+UNIT_CIRCLE = np.stack([np.cos(_angles), np.sin(_angles)], axis=-1)
+
+
+# ---------------------------------------------------------------------------
+# The layout
+# ---------------------------------------------------------------------------
+def blueprint(scene: Scene) -> rrb.Blueprint:
+    """The default layout: the arena on the left; rewards per role and returns on the right."""
+    agents = scene.names[: scene.n_agents]
+    predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
+    bounds = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(
+                name="Arena",
+                origin="world",
+                visual_bounds=rrb.VisualBounds2D(x_range=bounds, y_range=bounds),
+            ),
+            rrb.Vertical(
+                # One plot per role: predators share +10 per catch, the prey's
+                # rewards are negative, so one axis for both would flatten both.
+                rrb.TimeSeriesView(
+                    name="Predators' rewards",
+                    origin="rewards",
+                    contents=[f"+ /rewards/{name}/**" for name in predators],
+                ),
+                rrb.TimeSeriesView(
+                    name="Prey's rewards",
+                    origin="rewards",
+                    contents=[f"+ /rewards/{name}/**" for name in prey],
+                ),
+                rrb.TimeSeriesView(name="Episode returns", origin="episode/return"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="global_step"),
+    )
+
+
+# ---------------------------------------------------------------------------
+# Writing a file
+# ---------------------------------------------------------------------------
+def write_episodes(
+    path: str | os.PathLike,
+    scene: Scene,
+    traces: Sequence[EpisodeTrace],
+    *,
+    global_steps: Sequence[int] | None = None,
+    episodes: Sequence[int] | None = None,
+    app_id: str = "igx_lite",
+    recording_id: str | None = None,
+) -> Path:
+    """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
+
+    Frame ``t`` of trace ``k`` (``t = 0..T``, frame 0 is the reset) sits at
+    ``global_step = global_steps[k] + t``, ``episode = episodes[k]``, ``step = t``.
+    Without ``global_steps`` the episodes follow one another: episode 0 fills
+    frames ``0..T0``, episode 1 starts at ``T0 + 1``, and so on. With them,
+    an episode may start on the frame where the previous one ended (a training
+    loop's step counter); there the new episode's reset is what the viewer shows.
+    Without ``episodes``, trace ``k`` is episode ``k``.
+
+    The file appears under its name only once complete: it is written beside
+    ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
+    """
+    traces = list(traces)
+    _check_traces(scene, traces)
+    starts = _episode_starts(traces, global_steps)
+    episode_ids = _episode_ids(traces, episodes)
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Beside the result (os.replace cannot cross file systems), unique per writer;
+    # rerun creates it, so it gets the usual permissions.
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
+        try:
+            rec.save(tmp, default_blueprint=blueprint(scene))  # before logging anything
+            log_scene(rec, scene, _series_keys(traces))
+            for trace, start, episode in zip(traces, starts, episode_ids):
+                log_episode(rec, scene, trace, start, episode)
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> None:
+    """Everything that never changes, logged once as static: the arena and every style.
+
+    ``series_keys``: the reward series, ``"extrinsic"`` and the keys of the traces' extras.
+    """
+    log_arena(rec)
+    rgb = _rgb8(scene.colors)  # (n_entities, 3)
+    faded = np.concatenate([rgb, np.full((len(rgb), 1), round(255 * VIEW_ALPHA), np.uint8)], axis=1)
+    for i, name in enumerate(scene.names):
+        kind = "agents" if i < scene.n_agents else "landmarks"
+        rec.log(
+            f"world/{kind}/{name}",
+            rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=name),
+            static=True,
+        )
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        if scene.view_radius is not None:
+            ring = scene.view_radius * UNIT_CIRCLE  # around the origin; log_view_circles moves it
+            rec.log(f"world/view/{name}", rr.LineStrips2D([ring], radii=VIEW_LINE, colors=faded[i]), static=True)
+        rec.log(f"world/trails/{name}", rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i]), static=True)
+        for key in series_keys:
+            rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{name} {key}"), static=True)
+        rec.log(f"episode/return/{name}", rr.SeriesLines(colors=rgb[i], names=f"{name} return"), static=True)
+
+
+def log_arena(rec: rr.RecordingStream) -> None:
+    """The square the prey should stay in, as a closed outline."""
+    h = ARENA_HALF
+    square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
+    rec.log("world/arena", rr.LineStrips2D([square], radii=ARENA_LINE, colors=[128, 128, 128]), static=True)
+
+
+def log_episode(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, start: int, episode: int) -> None:
+    """One episode, every entity at once (``send_columns``: one call per entity, not per frame)."""
+    frames = np.arange(trace.length + 1)  # 0..T, frame 0 is the reset
+    log_agents(rec, scene, trace, _times(start, episode, frames))
+    log_landmarks(rec, scene, trace, _times(start, episode, frames[:1]))
+    log_view_circles(rec, scene, trace, _times(start, episode, frames))
+    log_trails(rec, scene, trace, _times(start, episode, frames))
+    log_rewards(rec, scene, trace, _times(start, episode, frames[1:]))
+    log_returns(rec, scene, trace, _times(start, episode, frames[-1:]))
+
+
+def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """Each agent's position at every frame (its radius and colour are static)."""
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        positions = trace.positions[:, i]  # (T + 1, 2): one point per frame
+        rec.send_columns(f"world/agents/{name}", indexes=times, columns=rr.Points2D.columns(positions=positions))
+
+
+def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """Each landmark's position, once, at the episode's reset: landmarks never move within it."""
+    for j in range(scene.n_agents, len(scene.names)):
+        position = trace.positions[:1, j]  # (1, 2)
+        rec.send_columns(f"world/landmarks/{scene.names[j]}", indexes=times, columns=rr.Points2D.columns(positions=position))
+
+
+def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """Move each agent's view ring with it; none if the agents see everything.
+
+    The ring itself is static, centred on the origin (:func:`log_scene`); each
+    frame only translates it to the agent. One point per frame instead of a
+    polygon per frame keeps files small (the polygons made 3/4 of a file).
+    """
+    if scene.view_radius is None:
+        return
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        xy = trace.positions[:, i]  # (T + 1, 2)
+        xyz = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)  # transforms are 3D; z = 0
+        rec.send_columns(f"world/view/{name}", indexes=times, columns=rr.Transform3D.columns(translation=xyz))
+
+
+def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """At frame t, one strip through the agent's positions at frames max(0, t - TRAIL_FRAMES + 1)..t."""
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        path = trace.positions[:, i]  # (T + 1, 2)
+        strips = [path[max(0, t - TRAIL_FRAMES + 1) : t + 1] for t in range(len(path))]  # one strip per frame
+        rec.send_columns(f"world/trails/{name}", indexes=times, columns=rr.LineStrips2D.columns(strips=strips))
+
+
+def log_rewards(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """Each agent's rewards at frames 1..T: ``rewards[t - 1]`` was received on the step into frame t."""
+    series = {"extrinsic": trace.rewards, **trace.extras}  # each (T, n_agents)
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        for key, values in series.items():
+            rec.send_columns(f"rewards/{name}/{key}", indexes=times, columns=rr.Scalars.columns(scalars=values[:, i]))
+
+
+def log_returns(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+    """Each agent's episode return (sum of extrinsic rewards), at the episode's last frame."""
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        rec.send_columns(f"episode/return/{name}", indexes=times, columns=rr.Scalars.columns(scalars=trace.returns[i : i + 1]))
+
+
+def _times(start: int, episode: int, steps: np.ndarray) -> list[rr.TimeColumn]:
+    """The three timelines for the frames ``steps`` of an episode starting at ``global_step = start``."""
+    return [
+        rr.TimeColumn("global_step", sequence=start + steps),
+        rr.TimeColumn("episode", sequence=np.full(len(steps), episode)),
+        rr.TimeColumn("step", sequence=steps),
+    ]
+
+
+def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
+    """``"extrinsic"``, then every extras key of any trace, in order of first appearance."""
+    keys = {"extrinsic": None}
+    for trace in traces:
+        keys.update(dict.fromkeys(trace.extras))
+    return list(keys)
+
+
+def _rgb8(colors: np.ndarray) -> np.ndarray:
+    """Colours as floats in [0, 1] -> uint8 in 0..255, as rerun stores them."""
+    return np.round(np.clip(np.asarray(colors, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
+
+
+# ---------------------------------------------------------------------------
+# Checking the inputs: one clear message each, before any file is touched
+# ---------------------------------------------------------------------------
+def _check_traces(scene: Scene, traces: list[EpisodeTrace]) -> None:
+    if not traces:
+        raise ValueError("traces is empty: write_episodes needs at least one EpisodeTrace to record")
+    E, A = len(scene.names), scene.n_agents
+    for k, trace in enumerate(traces):
+        T = trace.length
+        positions = np.shape(trace.positions)
+        if positions != (T + 1, E, 2):
+            raise ValueError(
+                f"traces[{k}].positions has shape {positions}; expected (T + 1, n_entities, 2) = "
+                f"({T + 1}, {E}, 2): {T} steps, and the scene's {E} entities {scene.names}"
+            )
+        if np.shape(trace.rewards) != (T, A):
+            raise ValueError(
+                f"traces[{k}].rewards has shape {np.shape(trace.rewards)}; expected (T, n_agents) = ({T}, {A})"
+            )
+        for key, values in trace.extras.items():
+            if not isinstance(key, str) or not key or key == "extrinsic":
+                raise ValueError(
+                    f"traces[{k}].extras has the key {key!r}; expected a non-empty name other "
+                    "than 'extrinsic' (the rewards are recorded under that name)"
+                )
+            if np.shape(values) != (T, A):
+                raise ValueError(
+                    f"traces[{k}].extras[{key!r}] has shape {np.shape(values)}; "
+                    f"expected (T, n_agents) = ({T}, {A}), like the rewards"
+                )
+
+
+def _as_integers(name: str, values: Sequence[int], n: int) -> np.ndarray:
+    array = np.asarray(values)
+    if array.shape != (n,):
+        raise ValueError(f"{name} has {array.size} entries; expected one per trace, {n}")
+    if array.dtype.kind not in "iu":
+        raise ValueError(f"{name} = {list(values)!r} is not allowed: expected integers")
+    return array.astype(np.int64)
+
+
+def _episode_starts(traces: list[EpisodeTrace], global_steps: Sequence[int] | None) -> np.ndarray:
+    """The global step of each episode's frame 0."""
+    lengths = np.array([trace.length for trace in traces])
+    if global_steps is None:
+        return np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])  # T + 1 frames each
+    starts = _as_integers("global_steps", global_steps, len(traces))
+    if starts[0] < 0:
+        raise ValueError(f"global_steps[0] = {starts[0]} is not allowed: expected an integer >= 0")
+    for k in range(1, len(starts)):
+        earliest = starts[k - 1] + lengths[k - 1]  # the previous episode's last frame
+        if starts[k] < earliest:
+            raise ValueError(
+                f"global_steps[{k}] = {starts[k]} overlaps episode {k - 1}, which runs from "
+                f"{starts[k - 1]} to {earliest}; expected global_steps[{k}] >= {earliest}"
+            )
+    return starts
+
+
+def _episode_ids(traces: list[EpisodeTrace], episodes: Sequence[int] | None) -> np.ndarray:
+    if episodes is None:
+        return np.arange(len(traces))
+    return _as_integers("episodes", episodes, len(traces))
