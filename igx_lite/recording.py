@@ -57,9 +57,12 @@ ARENA_HALF = 1.0
 VIEW_BOUNDS_HALF = 1.5
 """The 2D view opens on [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2."""
 
-# A closed polygon around the origin with unit radius: (VIEW_CIRCLE_POINTS + 1, 2).
-_angles = np.linspace(0.0, 2.0 * np.pi, VIEW_CIRCLE_POINTS + 1)
-UNIT_CIRCLE = np.stack([np.cos(_angles), np.sin(_angles)], axis=-1)
+Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see _times
+
+# A closed polygon of unit radius around the origin: (VIEW_CIRCLE_POINTS + 1, 2),
+# the last corner repeating the first so that the outline closes exactly.
+_angles = np.linspace(0.0, 2.0 * np.pi, VIEW_CIRCLE_POINTS, endpoint=False)
+UNIT_CIRCLE = np.stack([np.cos(_angles), np.sin(_angles)], axis=-1)[np.r_[0:VIEW_CIRCLE_POINTS, 0]]
 
 
 # ---------------------------------------------------------------------------
@@ -144,6 +147,7 @@ def write_episodes(
             rec.flush()
         finally:
             rec.disconnect()  # closes the file
+        _fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -158,7 +162,8 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
     """
     log_arena(rec)
     rgb = _rgb8(scene.colors)  # (n_entities, 3)
-    faded = np.concatenate([rgb, np.full((len(rgb), 1), round(255 * VIEW_ALPHA), np.uint8)], axis=1)
+    alpha = np.full((len(rgb), 1), round(255 * VIEW_ALPHA), np.uint8)
+    faded = np.concatenate([rgb, alpha], axis=1)  # (n_entities, 4) RGBA
     for i, name in enumerate(scene.names):
         kind = "agents" if i < scene.n_agents else "landmarks"
         rec.log(
@@ -169,8 +174,10 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
     for i, name in enumerate(scene.names[: scene.n_agents]):
         if scene.view_radius is not None:
             ring = scene.view_radius * UNIT_CIRCLE  # around the origin; log_view_circles moves it
-            rec.log(f"world/view/{name}", rr.LineStrips2D([ring], radii=VIEW_LINE, colors=faded[i]), static=True)
-        rec.log(f"world/trails/{name}", rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i]), static=True)
+            ring_style = rr.LineStrips2D([ring], radii=VIEW_LINE, colors=faded[i])
+            rec.log(f"world/view/{name}", ring_style, static=True)
+        trail_style = rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i])
+        rec.log(f"world/trails/{name}", trail_style, static=True)
         for key in series_keys:
             rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{name} {key}"), static=True)
         rec.log(f"episode/return/{name}", rr.SeriesLines(colors=rgb[i], names=f"{name} return"), static=True)
@@ -194,21 +201,22 @@ def log_episode(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, star
     log_returns(rec, scene, trace, _times(start, episode, frames[-1:]))
 
 
-def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each agent's position at every frame (its radius and colour are static)."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         positions = trace.positions[:, i]  # (T + 1, 2): one point per frame
-        rec.send_columns(f"world/agents/{name}", indexes=times, columns=rr.Points2D.columns(positions=positions))
+        columns = rr.Points2D.columns(positions=positions)
+        rec.send_columns(f"world/agents/{name}", indexes=times, columns=columns)
 
 
-def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each landmark's position, once, at the episode's reset: landmarks never move within it."""
     for j in range(scene.n_agents, len(scene.names)):
-        position = trace.positions[:1, j]  # (1, 2)
-        rec.send_columns(f"world/landmarks/{scene.names[j]}", indexes=times, columns=rr.Points2D.columns(positions=position))
+        columns = rr.Points2D.columns(positions=trace.positions[:1, j])  # (1, 2)
+        rec.send_columns(f"world/landmarks/{scene.names[j]}", indexes=times, columns=columns)
 
 
-def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Move each agent's view ring with it; none if the agents see everything.
 
     The ring itself is static, centred on the origin (:func:`log_scene`); each
@@ -220,32 +228,36 @@ def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace,
     for i, name in enumerate(scene.names[: scene.n_agents]):
         xy = trace.positions[:, i]  # (T + 1, 2)
         xyz = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)  # transforms are 3D; z = 0
-        rec.send_columns(f"world/view/{name}", indexes=times, columns=rr.Transform3D.columns(translation=xyz))
+        columns = rr.Transform3D.columns(translation=xyz)
+        rec.send_columns(f"world/view/{name}", indexes=times, columns=columns)
 
 
-def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """At frame t, one strip through the agent's positions at frames max(0, t - TRAIL_FRAMES + 1)..t."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         path = trace.positions[:, i]  # (T + 1, 2)
         strips = [path[max(0, t - TRAIL_FRAMES + 1) : t + 1] for t in range(len(path))]  # one strip per frame
-        rec.send_columns(f"world/trails/{name}", indexes=times, columns=rr.LineStrips2D.columns(strips=strips))
+        columns = rr.LineStrips2D.columns(strips=strips)
+        rec.send_columns(f"world/trails/{name}", indexes=times, columns=columns)
 
 
-def log_rewards(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_rewards(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each agent's rewards at frames 1..T: ``rewards[t - 1]`` was received on the step into frame t."""
     series = {"extrinsic": trace.rewards, **trace.extras}  # each (T, n_agents)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         for key, values in series.items():
-            rec.send_columns(f"rewards/{name}/{key}", indexes=times, columns=rr.Scalars.columns(scalars=values[:, i]))
+            columns = rr.Scalars.columns(scalars=values[:, i])  # (T,)
+            rec.send_columns(f"rewards/{name}/{key}", indexes=times, columns=columns)
 
 
-def log_returns(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: list[rr.TimeColumn]) -> None:
+def log_returns(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each agent's episode return (sum of extrinsic rewards), at the episode's last frame."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
-        rec.send_columns(f"episode/return/{name}", indexes=times, columns=rr.Scalars.columns(scalars=trace.returns[i : i + 1]))
+        columns = rr.Scalars.columns(scalars=trace.returns[i : i + 1])  # (1,)
+        rec.send_columns(f"episode/return/{name}", indexes=times, columns=columns)
 
 
-def _times(start: int, episode: int, steps: np.ndarray) -> list[rr.TimeColumn]:
+def _times(start: int, episode: int, steps: np.ndarray) -> Times:
     """The three timelines for the frames ``steps`` of an episode starting at ``global_step = start``."""
     return [
         rr.TimeColumn("global_step", sequence=start + steps),
@@ -260,6 +272,11 @@ def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
     for trace in traces:
         keys.update(dict.fromkeys(trace.extras))
     return list(keys)
+
+
+def _fsync(path: Path) -> None:
+    with open(path, "rb") as f:
+        os.fsync(f.fileno())
 
 
 def _rgb8(colors: np.ndarray) -> np.ndarray:

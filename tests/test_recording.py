@@ -1,0 +1,275 @@
+"""What a recording written by igx_lite.recording holds, read back from the .rrd file."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import defaultdict
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from igx_lite import recording
+from igx_lite.env import GameConfig, TagGame
+from igx_lite.recording import TRAIL_FRAMES, write_episodes
+from igx_lite.rollout import play_episode, random_policy
+
+STEPS = 10  # steps per episode: 11 frames
+
+# rerun turns a malformed log call into a warning and drops the data; here it fails the test.
+pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+
+
+def play(config: GameConfig, n_episodes: int, seed: int = 0):
+    """``(scene, traces)``: random play, episode k reset with seed ``seed + k``."""
+    game = TagGame(config)
+    policy = random_policy(game.n_agents, np.random.default_rng(seed))
+    return game.scene(), [play_episode(game, policy, seed + k) for k in range(n_episodes)]
+
+
+def read(path) -> tuple[dict, dict]:
+    """``(temporal, static)``: each maps an entity path to its columns, as Python lists.
+
+    Temporal chunks of one entity are joined in file order (the order they were logged).
+    """
+    temporal, static = defaultdict(lambda: defaultdict(list)), {}
+    for chunk in RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        columns = {name: batch.column(name).to_pylist() for name in batch.schema.names}
+        if chunk.is_static:
+            static[chunk.entity_path] = columns
+        else:
+            for name, values in columns.items():
+                temporal[chunk.entity_path][name] += values
+    return temporal, static
+
+
+def one_each(rows) -> np.ndarray:
+    """Rows that hold one instance each (one point, one scalar) -> an array of the instances."""
+    return np.array([instances[0] for instances in rows])
+
+
+def rgba(rgb, alpha=255) -> int:
+    """A colour as rerun stores it: 0xRRGGBBAA."""
+    r, g, b = (round(255 * c) for c in rgb)
+    return (r << 24) | (g << 16) | (b << 8) | alpha
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    """Three 10-step episodes; the second carries an ``intrinsic`` extra."""
+    scene, traces = play(GameConfig(max_steps=STEPS), 3)
+    intrinsic = np.arange(STEPS * scene.n_agents, dtype=float).reshape(STEPS, scene.n_agents)
+    traces[1] = dataclasses.replace(traces[1], extras={"intrinsic": intrinsic})
+    return scene, traces
+
+
+@pytest.fixture(scope="module")
+def recorded(episodes, tmp_path_factory):
+    scene, traces = episodes
+    path = write_episodes(tmp_path_factory.mktemp("rec") / "three.rrd", scene, traces)
+    return path, read(path)
+
+
+# ---------------------------------------------------------------------------
+# The world
+# ---------------------------------------------------------------------------
+def test_recording_holds_every_agent_as_a_circle_per_frame(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, static) = recorded
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        entity = f"/world/agents/{name}"
+        positions = temporal[entity]["Points2D:positions"]
+        assert len(positions) == sum(t.length + 1 for t in traces)  # one row per frame
+        expected = np.concatenate([t.positions[:, i] for t in traces])  # (frames, 2)
+        np.testing.assert_allclose(one_each(positions), expected, rtol=1e-6)  # float32 in the file
+        assert static[entity]["Points2D:radii"] == [[pytest.approx(scene.radii[i])]]
+        assert static[entity]["Points2D:colors"] == [[rgba(scene.colors[i])]]
+
+
+def test_landmarks_are_circles_placed_once_per_episode_at_its_reset(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, static) = recorded
+    for j in range(scene.n_agents, len(scene.names)):
+        entity = f"/world/landmarks/{scene.names[j]}"
+        assert temporal[entity]["step"] == [0, 0, 0]  # one row per episode, at its frame 0
+        positions = one_each(temporal[entity]["Points2D:positions"])
+        np.testing.assert_allclose(positions, [t.positions[0, j] for t in traces], rtol=1e-6)
+        assert static[entity]["Points2D:radii"] == [[pytest.approx(scene.radii[j])]]
+
+
+def test_view_ring_of_view_radius_moves_with_each_agent(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, static) = recorded
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        entity = f"/world/view/{name}"
+        (ring,) = static[entity]["LineStrips2D:strips"][0]
+        np.testing.assert_allclose(np.linalg.norm(ring, axis=1), scene.view_radius, rtol=1e-6)
+        assert ring[0] == ring[-1]  # closed
+        faded = rgba(scene.colors[i], alpha=round(255 * recording.VIEW_ALPHA))
+        assert static[entity]["LineStrips2D:colors"] == [[faded]]
+        translations = one_each(temporal[entity]["Transform3D:translation"])  # (frames, 3)
+        expected = np.concatenate([t.positions[:, i] for t in traces])
+        np.testing.assert_allclose(translations[:, :2], expected, rtol=1e-6)
+        assert (translations[:, 2] == 0).all()
+
+
+def test_no_view_rings_when_agents_see_everything(tmp_path):
+    scene, traces = play(GameConfig(max_steps=3, view_radius=None), 1)
+    temporal, static = read(write_episodes(tmp_path / "full.rrd", scene, traces))
+    assert not [e for e in [*temporal, *static] if e.startswith("/world/view")]
+    assert "/world/agents/agent_0" in temporal  # the rest is still there
+
+
+def test_trail_at_each_frame_runs_through_the_last_trail_frames_positions(tmp_path):
+    steps = TRAIL_FRAMES + 5  # long enough for the trail to drop its oldest points
+    scene, (trace,) = play(GameConfig(max_steps=steps), 1)
+    temporal, static = read(write_episodes(tmp_path / "trail.rrd", scene, [trace]))
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        rows = temporal[f"/world/trails/{name}"]["LineStrips2D:strips"]
+        assert len(rows) == steps + 1  # one strip per frame
+        for t, (strip,) in enumerate(rows):
+            expected = trace.positions[max(0, t - TRAIL_FRAMES + 1) : t + 1, i]
+            np.testing.assert_allclose(strip, expected, rtol=1e-6)
+        assert static[f"/world/trails/{name}"]["LineStrips2D:colors"] == [[rgba(scene.colors[i])]]
+
+
+def test_arena_is_the_square_minus_one_to_one_logged_once_as_static(recorded):
+    _, (temporal, static) = recorded
+    assert "/world/arena" not in temporal
+    (square,) = static["/world/arena"]["LineStrips2D:strips"][0]
+    assert square == [[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]
+
+
+# ---------------------------------------------------------------------------
+# Rewards
+# ---------------------------------------------------------------------------
+def test_rewards_are_a_series_per_agent_at_frames_1_to_T(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, static) = recorded
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        entity = f"/rewards/{name}/extrinsic"
+        rewards = one_each(temporal[entity]["Scalars:scalars"])
+        np.testing.assert_allclose(rewards, np.concatenate([t.rewards[:, i] for t in traces]))
+        assert temporal[entity]["step"] == list(range(1, STEPS + 1)) * 3  # rewards[t - 1] sits at frame t
+        assert static[entity]["SeriesLines:names"] == [[f"{name} extrinsic"]]
+        assert static[entity]["SeriesLines:colors"] == [[rgba(scene.colors[i])]]
+
+
+def test_every_extras_key_becomes_a_styled_series_per_agent(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, static) = recorded
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        entity = f"/rewards/{name}/intrinsic"
+        intrinsic = one_each(temporal[entity]["Scalars:scalars"])
+        np.testing.assert_allclose(intrinsic, traces[1].extras["intrinsic"][:, i])
+        assert temporal[entity]["episode"] == [1] * STEPS  # only episode 1 had it
+        assert static[entity]["SeriesLines:names"] == [[f"{name} intrinsic"]]
+
+
+def test_each_episode_return_is_one_point_at_its_last_frame(episodes, recorded):
+    scene, traces = episodes
+    _, (temporal, _) = recorded
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        entity = f"/episode/return/{name}"
+        returns = one_each(temporal[entity]["Scalars:scalars"])
+        np.testing.assert_allclose(returns, [t.returns[i] for t in traces])
+        assert temporal[entity]["step"] == [STEPS] * 3
+
+
+# ---------------------------------------------------------------------------
+# Timelines
+# ---------------------------------------------------------------------------
+def test_episodes_follow_one_another_on_global_step_with_episode_and_step_beside_it(recorded):
+    _, (temporal, _) = recorded
+    columns = temporal["/world/agents/agent_0"]
+    frames = STEPS + 1
+    assert columns["global_step"] == list(range(3 * frames))
+    assert columns["episode"] == [k for k in range(3) for _ in range(frames)]
+    assert columns["step"] == list(range(frames)) * 3
+
+
+def test_global_steps_and_episodes_place_each_episode(episodes, tmp_path):
+    scene, traces = episodes
+    # The second episode starts on the frame where the first ended, as a training loop counts.
+    path = write_episodes(tmp_path / "placed.rrd", scene, traces[:2], global_steps=[100, 110], episodes=[7, 9])
+    temporal, _ = read(path)
+    columns = temporal["/world/agents/agent_0"]
+    assert columns["global_step"] == list(range(100, 111)) + list(range(110, 121))
+    assert columns["episode"] == [7] * 11 + [9] * 11
+    rewards = temporal["/rewards/agent_0/extrinsic"]
+    assert rewards["global_step"] == list(range(101, 111)) + list(range(111, 121))  # frames 1..T
+
+
+def test_the_file_stores_the_default_blueprint_and_the_given_ids(episodes, tmp_path):
+    scene, traces = episodes
+    path = write_episodes(tmp_path / "ids.rrd", scene, traces[:1], app_id="tag_test", recording_id="run_42")
+    reader = RrdReader(path)
+    (rec,) = reader.recordings()
+    assert (rec.application_id, rec.recording_id) == ("tag_test", "run_42")
+    (stored,) = reader.blueprints()
+    parts = {chunk.entity_path for chunk in reader.stream(store=stored)}
+    assert "/time_panel" in parts
+    assert any(p.endswith("/VisualBounds2D") for p in parts)  # the arena view's bounds
+
+
+def test_writing_leaves_the_global_recording_alone(episodes, tmp_path):
+    scene, traces = episodes
+    before = rr.get_global_data_recording()
+    write_episodes(tmp_path / "g.rrd", scene, traces[:1])
+    assert rr.get_global_data_recording() is before
+
+
+# ---------------------------------------------------------------------------
+# Files and errors
+# ---------------------------------------------------------------------------
+def test_writing_creates_parent_folders_and_leaves_only_the_result(episodes, tmp_path):
+    scene, traces = episodes
+    path = write_episodes(str(tmp_path / "a" / "b" / "out.rrd"), scene, traces)
+    assert path == tmp_path / "a" / "b" / "out.rrd"
+    assert [p.name for p in path.parent.iterdir()] == ["out.rrd"]  # no temporary file beside it
+
+
+def test_a_crash_while_writing_keeps_the_old_file_and_leaves_no_temporary_file(episodes, tmp_path, monkeypatch):
+    scene, traces = episodes
+    path = write_episodes(tmp_path / "out.rrd", scene, traces[:1])
+    old = path.read_bytes()
+
+    def crash(*args, **kwargs):
+        raise RuntimeError("crash in the middle of writing")
+
+    monkeypatch.setattr(recording, "log_trails", crash)
+    with pytest.raises(RuntimeError, match="crash in the middle"):
+        write_episodes(path, scene, traces)
+    assert path.read_bytes() == old
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
+
+
+def _bad_inputs():
+    """``(description, arguments, keyword arguments, message)``: each one thing wrong."""
+    scene, traces = play(GameConfig(max_steps=3), 2)
+    _, other = play(GameConfig(max_steps=3, n_landmarks=3), 1)  # one entity more than the scene
+    misshapen = dataclasses.replace(traces[0], extras={"intrinsic": np.zeros((3, 2))})
+    clashing = dataclasses.replace(traces[0], extras={"extrinsic": traces[0].rewards})
+    good = (scene, traces)
+    return [
+        ("positions of another game", (scene, other), {}, r"traces\[0\]\.positions has shape \(4, 7, 2\)"),
+        ("global_steps too short", good, {"global_steps": [0]}, "global_steps has 1 entries; expected one per trace"),
+        ("global_steps overlapping", good, {"global_steps": [0, 2]}, r"global_steps\[1\] = 2 overlaps episode 0"),
+        ("global_steps not integers", good, {"global_steps": [0.0, 5.0]}, "expected integers"),
+        ("episodes too long", good, {"episodes": [0, 1, 2]}, "episodes has 3 entries"),
+        ("extras of the wrong shape", (scene, [misshapen]), {}, r"extras\['intrinsic'\] has shape \(3, 2\)"),
+        ("an extras key named extrinsic", (scene, [clashing]), {}, "other than 'extrinsic'"),
+        ("no traces", (scene, []), {}, "traces is empty"),
+    ]
+
+
+BAD_INPUTS = _bad_inputs()
+
+
+@pytest.mark.parametrize(("what", "args", "kwargs", "message"), BAD_INPUTS, ids=[b[0] for b in BAD_INPUTS])
+def test_bad_input_raises_one_clear_error_and_writes_nothing(what, args, kwargs, message, tmp_path):
+    with pytest.raises(ValueError, match=message):
+        write_episodes(tmp_path / "out" / "bad.rrd", *args, **kwargs)
+    assert not (tmp_path / "out").exists()
