@@ -3,7 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+
+from igx_lite.cli_config import add_config_options, config_overrides, field_docs
+from igx_lite.env import ConfigError, GameConfig
+from igx_lite.maddpg import PRESETS, MADDPGConfig
+from igx_lite.train import METHODS, TrainConfig
+
+TRAIN_DOCS = field_docs(TrainConfig)
 
 
 def positive_int(text: str) -> int:
@@ -29,6 +37,27 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
     bench.add_argument("--seed", type=int, default=0, help="seed of the random actions and resets (default 0)")
 
+    train = commands.add_parser(
+        "train",
+        help="train one run (MADDPG) and write metrics, checkpoint and summary into --out",
+        description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/checkpoint.pt "
+        "and DIR/summary.json. Options not given keep the paper's defaults.",
+    )
+    train.add_argument("--method", default="maddpg", choices=list(METHODS), help="which method trains (default: %(default)s)")
+    train.add_argument("--episodes", type=positive_int, default=500, help="training episodes (default: %(default)s, the paper's)")
+    train.add_argument("--seed", type=int, default=0, help="run seed, 0..999 (default: %(default)s)")
+    train.add_argument("--out", required=True, metavar="DIR", help="run folder to write (must be new, or --resume)")
+    train.add_argument("--preset", default="default", choices=list(PRESETS),
+                       help="MADDPG preset: default = one update per 100 steps (the paper's text, Lowe et al.); "
+                       "per-step = one update per step (the paper's timing) (default: %(default)s)")
+    train.add_argument("--resume", action="store_true", help="continue the unfinished run in --out from its checkpoint")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    for name in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads"):
+        default = TrainConfig.__dataclass_fields__[name].default
+        train.add_argument("--" + name.replace("_", "-"), type=positive_int, default=default, help=TRAIN_DOCS[name] + " (default: %(default)s)")
+    add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
+    add_config_options(train, MADDPGConfig, "MADDPG (override the preset)")
+
     repro = commands.add_parser(
         "reproduce",
         help="run the kit's experiments and write results under data/",
@@ -41,12 +70,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from igx_lite.checkpoint import CheckpointError
+    from igx_lite.runs import RunFolderError, train_run
+
+    try:
+        config = TrainConfig(
+            method=args.method,
+            episodes=args.episodes,
+            seed=args.seed,
+            game=GameConfig(**config_overrides(args, GameConfig)),
+            maddpg=dataclasses.replace(PRESETS[args.preset], **config_overrides(args, MADDPGConfig)),
+            **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
+        )
+        summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
+    except (ConfigError, RunFolderError, CheckpointError) as err:
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    test = summary["test"]
+    print(
+        f"{summary['method']} seed {summary['seed']}: {summary['episodes']} episodes in {summary['train_seconds']:.1f} s; "
+        f"test over {test['episodes']} episodes: prey {test['prey']:.2f}, "
+        f"predators {', '.join(f'{v:.2f}' for v in test['predator_each'])}"
+    )
+    print(f"wrote {args.out}/summary.json, metrics.csv, checkpoint.pt")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)  # bad arguments: one message, exit 2
+    parser = build_parser()
+    args = parser.parse_args(argv)  # bad arguments: one message, exit 2
     if args.command == "bench":
         from igx_lite.bench import bench_env, format_env_result
 
         print(format_env_result(bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
+    elif args.command == "train":
+        return train_command(args, parser)
     elif args.command == "reproduce":
         from igx_lite.experiments import reproduce_baselines
 

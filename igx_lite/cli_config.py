@@ -1,0 +1,59 @@
+"""Command-line options made from the config dataclasses, so the CLI and Python expose the same fields.
+
+Every field of :class:`~igx_lite.env.GameConfig` and :class:`~igx_lite.maddpg.MADDPGConfig`
+becomes an option (``lr_actor`` -> ``--lr-actor``), with the field's docstring as its help.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import textwrap
+import typing
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring written under each field of a dataclass (read from its source)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
+            docs[node.target.id] = " ".join(str(after.value.value).split())
+    return docs
+
+
+def _parse_value(kind):
+    def parse(text: str):
+        if kind is bool:
+            return text.lower() in ("1", "true", "yes")
+        if kind == "radius":
+            return text if text.lower() == "none" else float(text)
+        return kind(text)
+
+    return parse
+
+
+def add_config_options(parser: argparse.ArgumentParser, cls: type, title: str, skip=(), rename=None) -> list[str]:
+    """Add ``--field`` options for every field of ``cls`` (defaults None = keep the config's default)."""
+    group = parser.add_argument_group(title)
+    docs, hints, rename = field_docs(cls), typing.get_type_hints(cls), rename or {}
+    names = []
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        hint = hints[f.name]
+        kind = "radius" if f.name == "view_radius" else (int if hint is int else float if hint is float else bool if hint is bool else str)
+        flag = "--" + rename.get(f.name, f.name).replace("_", "-")
+        group.add_argument(flag, dest=f"{cls.__name__}.{f.name}", type=_parse_value(kind), default=None,
+                           metavar=f.name.upper(), help=f"{docs.get(f.name, '')} (default: {f.default})")
+        names.append(f.name)
+    return names
+
+
+def config_overrides(args: argparse.Namespace, cls: type) -> dict:
+    """The fields of ``cls`` given on the command line."""
+    prefix = cls.__name__ + "."
+    return {k[len(prefix):]: v for k, v in vars(args).items() if k.startswith(prefix) and v is not None}

@@ -1,0 +1,70 @@
+"""A run folder: what ``python -m igx_lite train ... --out DIR`` writes.
+
+    DIR/metrics.csv      one row per evaluation (returns, losses, wall time)
+    DIR/checkpoint.pt    everything needed to resume (written atomically)
+    DIR/summary.json     written last: method, seed, episodes, steps, train_seconds,
+                         test returns, the config, provenance
+
+A folder with ``summary.json`` holds a finished run; one with only a checkpoint,
+an unfinished run that ``resume=True`` continues exactly.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.train import Trainer, TrainConfig
+
+CHECKPOINT, METRICS, SUMMARY = "checkpoint.pt", "metrics.csv", "summary.json"
+
+
+class RunFolderError(RuntimeError):
+    """The output folder holds something that this run must not overwrite."""
+
+
+def write_metrics(path: Path, rows: list[dict]) -> None:
+    if not rows:
+        return
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(path, text.getvalue().encode())
+
+
+def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
+              command: list[str] | str | None = None) -> dict:
+    """Train (or resume) one run into ``out``; returns the summary."""
+    out = Path(out)
+    checkpoint = out / CHECKPOINT
+    if (out / SUMMARY).exists() and not resume:
+        raise RunFolderError(f"{out} already holds a finished run ({SUMMARY}); choose another --out")
+    if checkpoint.exists() and not resume:
+        raise RunFolderError(f"{out} holds an unfinished run ({CHECKPOINT}); pass --resume to continue it")
+    out.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer.resume(config, checkpoint) if resume and checkpoint.exists() else Trainer(config)
+    resumed_at = trainer.episode
+
+    def save(t: Trainer) -> None:
+        t.save(checkpoint)
+        write_metrics(out / METRICS, t.metrics)
+
+    trainer.train(on_checkpoint=save, progress=progress)
+    summary = {
+        "method": config.method,
+        "seed": config.seed,
+        "episodes": config.episodes,
+        "steps": config.game.max_steps,
+        "train_seconds": round(trainer.train_seconds, 3),
+        "env_steps": trainer.env_steps,
+        "updates": trainer.updates,
+        "test": trainer.test(),
+        "resumed_at_episode": resumed_at or None,
+        "config": config.to_dict(),
+        "provenance": provenance(command or "igx_lite.runs.train_run", threads=config.threads),
+    }
+    atomic_write_json(out / SUMMARY, summary)
+    return summary

@@ -1,0 +1,247 @@
+"""The training loop every method shares (notebook 01_maddpg).
+
+    for each training episode:
+        reset the game with the episode's seed
+        until the episode ends: act (sampled policy), step, store the transition,
+            every `update_every` steps: one gradient step of every agent,
+            every `target_update_every` steps: soft-update the targets
+        every `eval_every` episodes: greedy episodes on fixed evaluation seeds
+        every `checkpoint_every` episodes: save everything needed to resume
+    test: greedy episodes on held-out seeds
+
+Seeds: training episode k of run seed s resets with ``s * 1_000_000 + k``;
+evaluation episode j with ``EVAL_SEED + j`` (the same for every run);
+test episode j with ``TEST_SEED + j`` (never seen in training or evaluation).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from igx_lite.checkpoint import load_checkpoint, save_checkpoint
+from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
+from igx_lite.maddpg import MADDPG, MADDPGConfig
+from igx_lite.replay import ReplayBuffer
+
+EVAL_SEED = 1_000_000_000
+TEST_SEED = 2_000_000_000
+METHODS = ("maddpg",)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run. Defaults: the paper's experiment 1 protocol."""
+
+    method: str = "maddpg"
+    """Which method trains: "maddpg" (later: "icm", "igx")."""
+    episodes: int = 500
+    """Training episodes (paper, experiment 1: 500)."""
+    seed: int = 0
+    """Run seed, 0..999: networks, exploration noise, batches and training resets."""
+    game: GameConfig = field(default_factory=GameConfig)
+    """The game; ``game.max_steps`` is the episode length (paper: 100)."""
+    maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    """MADDPG's hyperparameters."""
+    eval_every: int = 5
+    """Training episodes between evaluations (paper: "for every 5 episodes")."""
+    eval_episodes: int = 5
+    """Greedy episodes per evaluation, on the fixed seeds EVAL_SEED + j."""
+    test_episodes: int = 100
+    """Greedy test episodes after training, on held-out seeds (paper: 100)."""
+    checkpoint_every: int = 50
+    """Training episodes between checkpoints (and at the end)."""
+    threads: int = 1
+    """torch threads; one per process was fastest on 2 cores."""
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(f"method = {self.method!r} is not allowed: expected one of {', '.join(METHODS)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= 999:
+            raise ConfigError(f"seed = {self.seed!r} is not allowed: expected an integer in 0..999")
+        for name in ("episodes", "eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} = {value!r} is not allowed: expected an integer >= 1")
+        if self.episodes >= 1_000_000:
+            raise ConfigError(f"episodes = {self.episodes} is not allowed: expected fewer than 1,000,000")
+        if self.checkpoint_every % self.eval_every:
+            # A checkpoint falls right after an evaluation, when nothing is pending.
+            raise ConfigError(
+                f"checkpoint_every = {self.checkpoint_every} is not allowed: expected a multiple of "
+                f"eval_every = {self.eval_every}"
+            )
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        return cls(**{**d, "game": GameConfig(**d["game"]), "maddpg": MADDPGConfig(**d["maddpg"])})
+
+    def with_(self, **changes) -> TrainConfig:
+        return replace(self, **changes)
+
+
+class Trainer:
+    """Holds a run's state, so that it can stop at a checkpoint and go on exactly."""
+
+    def __init__(self, config: TrainConfig) -> None:
+        torch.set_num_threads(config.threads)
+        self.config = config
+        self.game = TagGame(config.game)
+        self.eval_game = TagGame(config.game)  # evaluation never disturbs the training game
+        A, D = self.game.n_agents, self.game.max_obs_dim
+        self.learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
+        capacity = min(config.maddpg.buffer_size, config.episodes * config.game.max_steps)
+        self.buffer = ReplayBuffer(capacity, A, D)
+        self.act_rng = np.random.default_rng([config.seed, 1])  # exploration (policy sampling)
+        self.sample_rng = np.random.default_rng([config.seed, 2])  # replay batches
+        self.episode = 0  # training episodes finished
+        self.env_steps = 0
+        self.updates = 0
+        self.train_seconds = 0.0
+        self.metrics: list[dict] = []  # one row per evaluation
+        self._returns: list[np.ndarray] = []  # training returns since the last evaluation
+        self._losses: list[dict] = []  # update statistics since the last evaluation
+
+    # -- collecting and learning ----------------------------------------------
+    def learn_if_due(self) -> None:
+        cfg = self.config.maddpg
+        if len(self.buffer) < cfg.warmup:
+            return
+        if self.env_steps % cfg.update_every == 0:
+            batch = self.buffer.sample(cfg.batch_size, self.sample_rng)
+            self._losses.append(self.learner.update(*batch))
+            self.updates += 1
+        if self.env_steps % cfg.target_update_every == 0:
+            self.learner.update_targets()
+
+    def run_episode(self) -> np.ndarray:
+        """One training episode; returns each agent's episode return (A,)."""
+        obs = self.game.reset(seed=self.config.seed * 1_000_000 + self.episode)
+        total, done = np.zeros(self.game.n_agents), False
+        while not done:
+            actions = self.learner.act(obs, self.act_rng)
+            next_obs, rewards, done = self.game.step(actions)
+            self.buffer.add(obs, actions, rewards, next_obs)
+            self.env_steps += 1
+            self.learn_if_due()
+            obs, total = next_obs, total + rewards
+        return total
+
+    def play_greedy(self, seeds) -> np.ndarray:
+        """(len(seeds), A) episode returns of the greedy policies (no learning)."""
+        game, returns = self.eval_game, []
+        for seed in seeds:
+            obs, total, done = game.reset(seed=int(seed)), np.zeros(game.n_agents), False
+            while not done:
+                obs, rewards, done = game.step(self.learner.act(obs))
+                total += rewards
+            returns.append(total)
+        return np.array(returns)
+
+    # -- bookkeeping ------------------------------------------------------------
+    def evaluation_row(self) -> dict:
+        names, P = self.game.agent_names, self.game.n_predators
+        evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + self.config.eval_episodes))
+        train = np.mean(self._returns, axis=0)
+        row = {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates}
+        row.update({f"eval_return_{n}": float(v) for n, v in zip(names, evals.mean(axis=0))})
+        row.update({f"train_return_{n}": float(v) for n, v in zip(names, train)})
+        contacts = evals[:, 0] / CATCH_REWARD  # every predator gets +10 per contact
+        row["eval_contacts"] = float(contacts.mean())
+        row["eval_prey_boundary_penalty"] = float((-evals[:, P:].sum(axis=1) - evals[:, 0]).mean())
+        for key in ("critic_loss", "actor_loss"):
+            values = np.mean([s[key] for s in self._losses], axis=0) if self._losses else [np.nan] * len(names)
+            row.update({f"{key}_{n}": float(v) for n, v in zip(names, values)})
+        self._returns, self._losses = [], []
+        return row
+
+    def state_dict(self) -> dict:
+        return {
+            "config": self.config.to_dict(),
+            "learner": self.learner.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "act_rng": self.act_rng.bit_generator.state,
+            "sample_rng": self.sample_rng.bit_generator.state,
+            "counters": {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates,
+                         "train_seconds": self.train_seconds},
+            "metrics": self.metrics,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.learner.load_state_dict(state["learner"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.act_rng.bit_generator.state = state["act_rng"]
+        self.sample_rng.bit_generator.state = state["sample_rng"]
+        c = state["counters"]
+        self.episode, self.env_steps, self.updates = c["episode"], c["env_steps"], c["updates"]
+        self.train_seconds = c["train_seconds"]
+        self.metrics = list(state["metrics"])
+        self._returns, self._losses = [], []  # empty right after an evaluation, when checkpoints fall
+
+    def save(self, path: str | Path) -> Path:
+        return save_checkpoint(path, self.state_dict())
+
+    @classmethod
+    def resume(cls, config: TrainConfig, path: str | Path) -> Trainer:
+        trainer = cls(config)
+        trainer.load_state_dict(load_checkpoint(path, config.to_dict()))
+        return trainer
+
+    # -- the loop -----------------------------------------------------------------
+    def train(self, on_checkpoint: Callable[[Trainer], None] | None = None, progress: bool = True) -> None:
+        """Train until ``config.episodes``, calling ``on_checkpoint(self)`` every
+        ``checkpoint_every`` episodes and at the end (e.g. to save)."""
+        cfg = self.config
+        bar = tqdm(total=cfg.episodes, initial=self.episode, desc=f"{cfg.method} seed {cfg.seed}",
+                   unit="ep", disable=not progress, dynamic_ncols=True)
+        with bar:
+            while self.episode < cfg.episodes:
+                start = time.perf_counter()
+                self._returns.append(self.run_episode())
+                self.episode += 1
+                if self.episode % cfg.eval_every == 0 or self.episode == cfg.episodes:
+                    self.metrics.append(self.evaluation_row())
+                self.train_seconds += time.perf_counter() - start
+                if self.metrics:
+                    self.metrics[-1]["seconds"] = round(self.train_seconds, 3)
+                if on_checkpoint and (self.episode % cfg.checkpoint_every == 0 or self.episode == cfg.episodes):
+                    on_checkpoint(self)
+                bar.update(1)
+                bar.set_postfix(self._postfix(), refresh=False)
+
+    def _postfix(self) -> dict:
+        if not self.metrics:
+            return {}
+        row, P = self.metrics[-1], self.game.n_predators
+        names = self.game.agent_names
+        steps_per_s = self.env_steps / max(self.train_seconds, 1e-9)
+        return {
+            "prey": f"{np.mean([row[f'eval_return_{n}'] for n in names[P:]]):.1f}",
+            "predator": f"{row[f'eval_return_{names[0]}']:.1f}",
+            "steps/s": f"{steps_per_s:,.0f}",
+        }
+
+    def test(self) -> dict:
+        """Greedy episodes on held-out seeds: mean return per agent and per role."""
+        names, P = self.game.agent_names, self.game.n_predators
+        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes))
+        means = returns.mean(axis=0)
+        return {
+            "episodes": self.config.test_episodes,
+            "first_seed": TEST_SEED,
+            "prey": float(means[P:].mean()),
+            "predator_each": [float(v) for v in means[:P]],
+            "per_agent": {n: float(v) for n, v in zip(names, means)},
+            "per_agent_std": {n: float(v) for n, v in zip(names, returns.std(axis=0))},
+            "contacts_per_episode": float((returns[:, 0] / CATCH_REWARD).mean()),
+            "prey_boundary_penalty": float((-returns[:, P:].sum(axis=1) - returns[:, 0]).mean()),
+        }
