@@ -32,7 +32,17 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
-    bench.add_argument("what", choices=["env"], help="env: this kit's game vs mpe2's simple_tag_v3")
+    bench.add_argument("what", choices=["env", "train", "learn"],
+                       help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
+                       "learn: several seeds trained, then played against random agents")
+    bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
+                       help="train/learn: MADDPG preset (default: %(default)s)")
+    bench.add_argument("--episodes", type=positive_int, default=None,
+                       help="train/learn: training episodes (default: 500; train with per-step: 20)")
+    bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
+    bench.add_argument("--workers", type=positive_int, default=2, help="learn: parallel runs (default: 2)")
+    bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
+    bench.add_argument("--view-radius", default="0.5", help="learn: view radius, or none (default: %(default)s)")
     bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
     bench.add_argument("--seed", type=int, default=0, help="seed of the random actions and resets (default 0)")
@@ -100,9 +110,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)  # bad arguments: one message, exit 2
     if args.command == "bench":
-        from igx_lite.bench import bench_env, format_env_result
+        from igx_lite import bench
 
-        print(format_env_result(bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
+        presets = list(PRESETS) if args.preset == "both" else [args.preset]
+        if args.what == "env":
+            print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
+        elif args.what == "train":
+            for p in presets:
+                episodes = args.episodes or (500 if p == "default" else 20)
+                print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed)))
+        else:
+            radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
+            record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
+                                       workers=args.workers, view_radius=radius)
+            print(bench.format_learn_result(record))
     elif args.command == "train":
         return train_command(args, parser)
     elif args.command == "reproduce":

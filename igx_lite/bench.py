@@ -10,6 +10,7 @@ from __future__ import annotations
 import platform
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -99,3 +100,98 @@ def format_env_result(r: EnvBenchResult) -> str:
             f"  mpe2 simple_tag_v3.parallel_env     {r.mpe2_parallel:10,.0f} steps/s    1.0x",
         ]
     )
+
+
+# -- training speed -------------------------------------------------------------
+def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, threads: int = 1) -> dict:
+    """Wall time of MADDPG training, episodes of 100 steps, on this machine.
+
+    Measures the training episodes after the warm-up (acting, game, buffer and
+    learning: the steady state) and one evaluation, and from them the time of a
+    full 500 x 100 run with its 100 evaluations.
+    """
+    from igx_lite.maddpg import PRESETS
+    from igx_lite.train import Trainer, TrainConfig
+
+    config = TrainConfig(episodes=max(episodes, 1), seed=seed, maddpg=PRESETS[preset], threads=threads)
+    trainer, steady, steady_steps = Trainer(config), 0.0, 0
+    for _ in range(episodes):
+        learning = len(trainer.buffer) >= config.maddpg.warmup
+        start, steps = time.perf_counter(), trainer.env_steps
+        trainer._returns.append(trainer.run_episode())
+        trainer.episode += 1
+        if learning:
+            steady += time.perf_counter() - start
+            steady_steps += trainer.env_steps - steps
+    start = time.perf_counter()
+    trainer.evaluation_row()
+    evaluation = time.perf_counter() - start
+    per_step = steady / max(steady_steps, 1)
+    return {
+        "preset": preset,
+        "episodes": episodes,
+        "steady_steps": steady_steps,
+        "updates": trainer.updates,
+        "seconds_per_1000_steps": 1000 * per_step,
+        "evaluation_seconds": evaluation,
+        "full_run_seconds_estimate": 500 * 100 * per_step + 100 * evaluation,
+    }
+
+
+def format_train_result(r: dict) -> str:
+    return (
+        f"MADDPG training, preset {r['preset']}: {r['steady_steps']} steps after the warm-up, {r['updates']} updates\n"
+        f"  {r['seconds_per_1000_steps']:.3f} s per 1,000 environment steps ({r['seconds_per_1000_steps']:.2f} ms per step), "
+        f"one evaluation {r['evaluation_seconds']:.3f} s;\n"
+        f"  a 500 x 100 run with 100 evaluations: about {r['full_run_seconds_estimate']:.0f} s "
+        f"({machine()}, torch threads 1)"
+    )
+
+
+# -- learning ---------------------------------------------------------------------
+def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: str | Path = "data/maddpg_learning",
+                workers: int = 2, view_radius: float | str | None = 0.5, progress: bool = True) -> dict:
+    """Train ``seeds`` runs per preset (resumable), then play them against random agents on the test seeds."""
+    from igx_lite.evaluate import cross_play
+    from igx_lite.files import atomic_write_json, provenance
+    from igx_lite.maddpg import PRESETS
+    from igx_lite.runner import RunSpec, run_all
+    from igx_lite.runs import load_model
+    from igx_lite.train import TEST_SEED, TrainConfig
+
+    out = Path(out)
+    specs = [
+        RunSpec(TrainConfig(episodes=episodes, seed=s, maddpg=PRESETS[p], game=GameConfig(view_radius=view_radius)),
+                out / p / f"seed_{s}", command=f"python -m igx_lite bench learn --preset {p} --out {out}")
+        for p in presets for s in range(seeds)
+    ]
+    summaries = run_all(specs, workers=workers, progress=progress)
+    results = {}
+    for spec, summary in zip(specs, summaries):
+        trainer = load_model(spec.out)
+        seeds_ = range(TEST_SEED, TEST_SEED + spec.config.test_episodes)
+        play = cross_play(trainer.eval_game, trainer.learner, seeds_)
+        preset = next(p for p in presets if spec.out.parent.name == p)
+        results.setdefault(preset, []).append({"seed": spec.config.seed, "train_seconds": summary["train_seconds"], **play})
+    record = {"episodes": episodes, "seeds": seeds, "view_radius": view_radius, "results": results}
+    for preset in presets:  # one file per preset, beside its runs
+        command = (f"python -m igx_lite bench learn --preset {preset} --seeds {seeds} --episodes {episodes} "
+                   f"--view-radius {view_radius} --out {out}")
+        atomic_write_json(out / preset / "learn.json", {**record, "results": {preset: results[preset]},
+                                                        "provenance": provenance(command)})
+    return record
+
+
+def format_learn_result(record: dict) -> str:
+    lines = [f"learning benchmark: {record['episodes']} episodes x 100 steps, {record['seeds']} seeds, "
+             f"view radius {record['view_radius']}; test on 100 held-out seeds, greedy; mean +/- std over seeds"]
+    for preset, runs in record["results"].items():
+        lines.append(f"preset {preset} (train {np.mean([r['train_seconds'] for r in runs]):.0f} s per run):")
+        for pairing in ("trained_vs_trained", "trained_predators_vs_random_prey", "random_predators_vs_trained_prey",
+                        "random_vs_random"):
+            c = np.array([r[pairing]["contacts_per_episode"] for r in runs])
+            b = np.array([r[pairing]["prey_boundary_penalty"] for r in runs])
+            lines.append(f"  {pairing:34s} contacts/episode {c.mean():6.2f} +/- {c.std():5.2f}   "
+                         f"prey boundary penalty {b.mean():7.1f} +/- {b.std():6.1f}   "
+                         f"per seed: {', '.join(f'{x:.2f}' for x in c)}")
+    return "\n".join(lines)

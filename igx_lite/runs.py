@@ -2,6 +2,7 @@
 
     DIR/metrics.csv      one row per evaluation (returns, losses, wall time)
     DIR/checkpoint.pt    everything needed to resume (written atomically)
+    DIR/model.pt         the trained networks alone, small (written at the end)
     DIR/summary.json     written last: method, seed, episodes, steps, train_seconds,
                          test returns, the config, provenance
 
@@ -13,12 +14,14 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from pathlib import Path
 
+from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.train import Trainer, TrainConfig
 
-CHECKPOINT, METRICS, SUMMARY = "checkpoint.pt", "metrics.csv", "summary.json"
+CHECKPOINT, METRICS, SUMMARY, MODEL = "checkpoint.pt", "metrics.csv", "summary.json", "model.pt"
 
 
 class RunFolderError(RuntimeError):
@@ -53,6 +56,7 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         write_metrics(out / METRICS, t.metrics)
 
     trainer.train(on_checkpoint=save, progress=progress)
+    save_checkpoint(out / MODEL, {"config": config.to_dict(), "learner": trainer.learner.state_dict()})
     summary = {
         "method": config.method,
         "seed": config.seed,
@@ -68,3 +72,12 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
     }
     atomic_write_json(out / SUMMARY, summary)
     return summary
+
+
+def load_model(out: str | Path) -> Trainer:
+    """A trainer holding the trained networks of the finished run in ``out`` (no replay buffer)."""
+    out = Path(out)
+    config = TrainConfig.from_dict(json.loads((out / SUMMARY).read_text())["config"])
+    trainer = Trainer(config)
+    trainer.learner.load_state_dict(load_checkpoint(out / MODEL, config.to_dict())["learner"])
+    return trainer
