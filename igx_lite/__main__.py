@@ -8,6 +8,7 @@ import sys
 
 from igx_lite.cli_config import add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
+from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.train import METHODS, TrainConfig
 
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser(
         "train",
-        help="train one run (MADDPG) and write metrics, checkpoint and summary into --out",
+        help="train one run (MADDPG, MADDPG + ICM) and write metrics, checkpoint and summary into --out",
         description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/checkpoint.pt "
         "and DIR/summary.json. Options not given keep the paper's defaults.",
     )
@@ -67,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
         train.add_argument("--" + name.replace("_", "-"), type=positive_int, default=default, help=TRAIN_DOCS[name] + " (default: %(default)s)")
     add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
     add_config_options(train, MADDPGConfig, "MADDPG (override the preset)")
+    add_config_options(train, ICMConfig, "the curiosity module (methods icm, igx)", rename={"hidden": "icm_hidden", "lr": "icm_lr", "grad_clip": "icm_grad_clip"})
 
     repro = commands.add_parser(
         "reproduce",
@@ -91,6 +93,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             seed=args.seed,
             game=GameConfig(**config_overrides(args, GameConfig)),
             maddpg=dataclasses.replace(PRESETS[args.preset], **config_overrides(args, MADDPGConfig)),
+            icm=ICMConfig(**config_overrides(args, ICMConfig)),
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)

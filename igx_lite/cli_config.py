@@ -29,8 +29,8 @@ def _parse_value(kind):
     def parse(text: str):
         if kind is bool:
             return text.lower() in ("1", "true", "yes")
-        if kind == "radius":
-            return text if text.lower() == "none" else float(text)
+        if kind == "optional_float":  # a number, or "none"
+            return None if text.lower() == "none" else float(text)
         return kind(text)
 
     return parse
@@ -45,7 +45,8 @@ def add_config_options(parser: argparse.ArgumentParser, cls: type, title: str, s
         if f.name in skip:
             continue
         hint = hints[f.name]
-        kind = "radius" if f.name == "view_radius" else (int if hint is int else float if hint is float else bool if hint is bool else str)
+        optional_float = set(typing.get_args(hint)) == {float, type(None)}
+        kind = "optional_float" if optional_float else (int if hint is int else float if hint is float else bool if hint is bool else str)
         flag = "--" + rename.get(f.name, f.name).replace("_", "-")
         group.add_argument(flag, dest=f"{cls.__name__}.{f.name}", type=_parse_value(kind), default=None,
                            metavar=f.name.upper(), help=f"{docs.get(f.name, '')} (default: {f.default})")

@@ -27,12 +27,14 @@ from tqdm.auto import tqdm
 
 from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
+from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 
 EVAL_SEED = 1_000_000_000
 TEST_SEED = 2_000_000_000
-METHODS = ("maddpg",)
+METHODS = ("maddpg", "icm")
+"""maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er)."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,8 @@ class TrainConfig:
     """The game; ``game.max_steps`` is the episode length (paper: 100)."""
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
     """MADDPG's hyperparameters."""
+    icm: ICMConfig = field(default_factory=ICMConfig)
+    """The curiosity module's hyperparameters (used by methods icm and igx)."""
     eval_every: int = 5
     """Training episodes between evaluations (paper: "for every 5 episodes")."""
     eval_episodes: int = 5
@@ -83,7 +87,8 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        return cls(**{**d, "game": GameConfig(**d["game"]), "maddpg": MADDPGConfig(**d["maddpg"])})
+        return cls(**{**d, "game": GameConfig(**d["game"]), "maddpg": MADDPGConfig(**d["maddpg"]),
+                      "icm": ICMConfig(**d["icm"])})
 
     def with_(self, **changes) -> TrainConfig:
         return replace(self, **changes)
@@ -99,6 +104,8 @@ class Trainer:
         self.eval_game = TagGame(config.game)  # evaluation never disturbs the training game
         A, D = self.game.n_agents, self.game.max_obs_dim
         self.learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
+        self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
+                          if config.method != "maddpg" else None)
         capacity = min(config.maddpg.buffer_size, config.episodes * config.game.max_steps)
         self.buffer = ReplayBuffer(capacity, A, D)
         self.act_rng = np.random.default_rng([config.seed, 1])  # exploration (policy sampling)
@@ -117,8 +124,17 @@ class Trainer:
         if len(self.buffer) < cfg.warmup:
             return
         if self.env_steps % cfg.update_every == 0:
-            batch = self.buffer.sample(cfg.batch_size, self.sample_rng)
-            self._losses.append(self.learner.update(*batch))
+            obs, actions, rewards, next_obs = self.buffer.sample(cfg.batch_size, self.sample_rng)
+            stats = {}
+            if self.curiosity is not None:
+                # Intrinsic rewards are computed when a batch is drawn, by the module as it is now:
+                # novelty that has been learnt away no longer pays (notebook 02, interpretation 2).
+                intrinsic, stats = self.curiosity.step(obs, actions, next_obs)  # (B, A) rewards, then learn
+                stats["intrinsic_reward"] = intrinsic.mean(dim=0).numpy()
+                stats["intrinsic_ratio"] = (intrinsic.abs().mean(dim=0) / rewards.abs().mean(dim=0).clamp(min=1e-8)).numpy()
+                rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
+            stats.update(self.learner.update(obs, actions, rewards, next_obs))
+            self._losses.append(stats)
             self.updates += 1
         if self.env_steps % cfg.target_update_every == 0:
             self.learner.update_targets()
@@ -158,7 +174,10 @@ class Trainer:
         contacts = evals[:, 0] / CATCH_REWARD  # every predator gets +10 per contact
         row["eval_contacts"] = float(contacts.mean())
         row["eval_prey_boundary_penalty"] = float((-evals[:, P:].sum(axis=1) - evals[:, 0]).mean())
-        for key in ("critic_loss", "actor_loss"):
+        keys = ["critic_loss", "actor_loss"]
+        if self.curiosity is not None:
+            keys += ["intrinsic_reward", "intrinsic_ratio", "icm_forward_loss", "icm_inverse_accuracy"]
+        for key in keys:
             values = np.mean([s[key] for s in self._losses], axis=0) if self._losses else [np.nan] * len(names)
             row.update({f"{key}_{n}": float(v) for n, v in zip(names, values)})
         self._returns, self._losses = [], []
@@ -168,6 +187,7 @@ class Trainer:
         return {
             "config": self.config.to_dict(),
             "learner": self.learner.state_dict(),
+            "curiosity": self.curiosity.state_dict() if self.curiosity is not None else {},
             "buffer": self.buffer.state_dict(),
             "act_rng": self.act_rng.bit_generator.state,
             "sample_rng": self.sample_rng.bit_generator.state,
@@ -178,6 +198,8 @@ class Trainer:
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
+        if self.curiosity is not None:
+            self.curiosity.load_state_dict(state["curiosity"])
         self.buffer.load_state_dict(state["buffer"])
         self.act_rng.bit_generator.state = state["act_rng"]
         self.sample_rng.bit_generator.state = state["sample_rng"]

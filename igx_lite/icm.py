@@ -1,0 +1,166 @@
+"""An intrinsic curiosity module per agent (notebook 02_curiosity).
+
+Pathak et al. 2017, as the paper uses it ("Intrinsic Curiosity Module"): for
+agent i, an encoder ``phi_i(o)``, a forward model ``f_i`` that predicts what
+comes next from ``phi_i(o_t)`` and the action ``a_t``, and an inverse model
+``g_i`` that predicts ``a_t`` from ``phi_i(o_t)`` and ``phi_i(o_{t+1})``:
+
+    forward:    x'_{t+1} = f_i(phi_i(o_t), a_t),  L_F = 1/2 ||x'_{t+1} - x_{t+1}||^2
+    inverse:    a'_t = g_i(phi_i(o_t), phi_i(o_{t+1})),  L_I = cross-entropy(a'_t, a_t)
+    loss:       (1 - beta) L_I + beta L_F
+    reward:     r^ir_t = eta * 1/2 ||x'_{t+1} - x_{t+1}||^2,   r_t = r^ir_t + r^er_t
+
+What the forward model predicts, ``x``, is a switch (notebook 02, interpretation 1):
+the paper's equations predict the next observation itself (``x = o``, the default);
+Pathak's ICM predicts the next encoding (``x = phi(o)``).
+
+Networks are stacked over agents like MADDPG's (one batched matmul per layer);
+nothing is shared between agents.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from igx_lite.env import ConfigError
+from igx_lite.maddpg import StackedMLP, clip_grad_norm_per_agent
+
+TARGETS = ("observation", "encoding")
+
+
+@dataclass(frozen=True)
+class ICMConfig:
+    """The curiosity module's hyperparameters. Defaults: the paper, else Pathak et al. 2017."""
+
+    hidden: int = 64
+    """Units per layer: the encoder has two 64-unit ReLU layers, the forward and inverse
+    models one 64-unit hidden layer each (paper, "Experimental Results")."""
+    target: str = "observation"
+    """What the forward model predicts: "observation" (the paper's equations: o'_{t+1}) or
+    "encoding" (Pathak et al.: phi(o_{t+1})). Notebook 02, interpretation 1."""
+    beta: float = 0.2
+    """Weight of the forward loss against the inverse loss, (1 - beta) L_I + beta L_F
+    (Pathak et al. 2017, noreward-rl FORWARD_LOSS_WT = 0.2)."""
+    eta: float = 0.01
+    """Scale of the intrinsic reward, eta * 1/2 ||prediction error||^2 (Pathak et al. 2017,
+    noreward-rl PREDICTION_BETA = 0.01). Public multi-agent ports use 0.01 to 5."""
+    lr: float = 1e-3
+    """Adam learning rate of the module (Pathak et al. 2017, noreward-rl LEARNING_RATE = 1e-3)."""
+    grad_clip: float = 40.0
+    """Largest gradient norm per agent's module (noreward-rl GRAD_NORM_CLIP = 40)."""
+    reward_clip: float | None = None
+    """Clip each intrinsic reward to [0, reward_clip]; None: no clipping (the paper mentions none)."""
+
+    def __post_init__(self) -> None:
+        if self.target not in TARGETS:
+            raise ConfigError(f"target = {self.target!r} is not allowed: expected one of {', '.join(TARGETS)}")
+        if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or self.hidden < 1:
+            raise ConfigError(f"hidden = {self.hidden!r} is not allowed: expected an integer >= 1")
+        if not 0 <= self.beta <= 1:
+            raise ConfigError(f"beta = {self.beta!r} is not allowed: expected 0 <= beta <= 1")
+        for name in ("eta", "lr", "grad_clip"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")
+        if self.reward_clip is not None and not self.reward_clip > 0:
+            raise ConfigError(f"reward_clip = {self.reward_clip!r} is not allowed: expected a number > 0 or None")
+
+
+class NonFiniteError(FloatingPointError):
+    """An intrinsic reward or loss that is NaN or infinite."""
+
+
+class ICM:
+    """One curiosity module per agent; observations padded to ``max(obs_dims)``, as MADDPG's."""
+
+    def __init__(self, obs_dims: tuple[int, ...], n_actions: int, config: ICMConfig, seed: int) -> None:
+        self.config, self.obs_dims, self.n_actions = config, tuple(obs_dims), n_actions
+        A, D, h = len(obs_dims), max(obs_dims), config.hidden
+        self.n_agents = A
+        generator = torch.Generator().manual_seed(seed)
+        out = D if config.target == "observation" else h
+        self.encoder = StackedMLP(A, [D, h, h], generator)  # phi, with a ReLU after its last layer
+        self.forward_model = StackedMLP(A, [h + n_actions, h, out], generator)
+        self.inverse_model = StackedMLP(A, [2 * h, h, n_actions], generator)
+        self.params = [*self.encoder.parameters(), *self.forward_model.parameters(),
+                           *self.inverse_model.parameters()]
+        self.optim = torch.optim.Adam(self.params, lr=config.lr)
+        # 1 on each agent's real observation entries, 0 on the padding: (A, 1, D).
+        self.mask = torch.tensor([[c < d for c in range(D)] for d in obs_dims], dtype=torch.float32).unsqueeze(1)
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        """phi(o): (A, B, D) -> (A, B, hidden)."""
+        return torch.relu(self.encoder(obs))
+
+    def _errors(self, obs, actions, next_obs):
+        """Per-transition forward errors 1/2 ||x' - x||^2 (A, B) and inverse logits (A, B, n)."""
+        o, o_next = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (A, B, D)
+        a = nn.functional.one_hot(actions.T, self.n_actions).float()  # (A, B, n)
+        phi, phi_next = self.encode(o), self.encode(o_next)
+        predicted = self.forward_model(torch.cat([phi, a], dim=2))
+        if self.config.target == "observation":
+            error = (predicted - o_next) * self.mask  # the padding is not predicted
+        else:
+            error = predicted - phi_next
+        forward_error = 0.5 * error.pow(2).sum(dim=2)  # (A, B)
+        inverse_logits = self.inverse_model(torch.cat([phi, phi_next], dim=2))
+        return forward_error, inverse_logits
+
+    def _reward(self, forward_error: torch.Tensor) -> torch.Tensor:
+        """(A, B) forward errors -> (B, A) intrinsic rewards, checked."""
+        reward = self.config.eta * forward_error.detach().T
+        if self.config.reward_clip is not None:
+            reward = reward.clamp(max=self.config.reward_clip)
+        if not torch.isfinite(reward).all():
+            raise NonFiniteError(
+                "the curiosity module produced a non-finite intrinsic reward; lower ICMConfig.lr or eta, "
+                "or set reward_clip"
+            )
+        return reward
+
+    @torch.no_grad()
+    def intrinsic_reward(self, obs, actions, next_obs) -> torch.Tensor:
+        """r^ir = eta * 1/2 ||x' - x||^2 for a batch: obs (B, A, D), actions (B, A) -> (B, A)."""
+        return self._reward(self._errors(obs, actions, next_obs)[0])
+
+    def step(self, obs, actions, next_obs) -> tuple[torch.Tensor, dict[str, np.ndarray]]:
+        """The batch's intrinsic rewards (B, A) before learning, then one gradient step of every module.
+
+        One forward pass serves both: the reward is the forward error the module makes now.
+        Returns the rewards and per-agent losses and inverse-model accuracy.
+        """
+        forward_error, logits = self._errors(obs, actions, next_obs)
+        reward = self._reward(forward_error)
+        forward_loss = forward_error.mean(dim=1)  # (A,)
+        inverse_loss = nn.functional.cross_entropy(logits.flatten(0, 1), actions.T.flatten(), reduction="none")
+        inverse_loss = inverse_loss.view(self.n_agents, -1).mean(dim=1)  # (A,)
+        loss = (1 - self.config.beta) * inverse_loss + self.config.beta * forward_loss
+        if not torch.isfinite(loss).all():
+            raise NonFiniteError("the curiosity module's loss is not finite; lower ICMConfig.lr")
+        self.optim.zero_grad(set_to_none=False)
+        loss.sum().backward()
+        clip_grad_norm_per_agent(self.params, self.config.grad_clip)
+        self.optim.step()
+        accuracy = (logits.argmax(dim=2) == actions.T).float().mean(dim=1)
+        return reward, {
+            "icm_forward_loss": forward_loss.detach().numpy(),
+            "icm_inverse_loss": inverse_loss.detach().numpy(),
+            "icm_inverse_accuracy": accuracy.numpy(),
+        }
+
+    def state_dict(self) -> dict:
+        return {
+            "encoder": self.encoder.state_dict(),
+            "forward_model": self.forward_model.state_dict(),
+            "inverse_model": self.inverse_model.state_dict(),
+            "optim": self.optim.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.encoder.load_state_dict(state["encoder"])
+        self.forward_model.load_state_dict(state["forward_model"])
+        self.inverse_model.load_state_dict(state["inverse_model"])
+        self.optim.load_state_dict(state["optim"])
