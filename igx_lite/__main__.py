@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train/learn: MADDPG preset (default: %(default)s)")
     bench.add_argument("--episodes", type=positive_int, default=None,
                        help="train/learn: training episodes (default: 500; train with per-step: 20)")
+    bench.add_argument("--method", nargs="+", choices=list(METHODS), default=["maddpg"],
+                       help="train: the methods to time; learn: the method to train (the first) (default: maddpg)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
     bench.add_argument("--workers", type=positive_int, default=2, help="learn: parallel runs (default: 2)")
     bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
@@ -119,13 +121,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.what == "env":
             print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
         elif args.what == "train":
-            for p in presets:
-                episodes = args.episodes or (500 if p == "default" else 20)
-                print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed)))
+            for method in args.method:
+                for p in presets:
+                    episodes = args.episodes or (500 if p == "default" else 20)
+                    print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method)))
         else:
             radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
             record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
-                                       workers=args.workers, view_radius=radius)
+                                       workers=args.workers, view_radius=radius, method=args.method[0])
             print(bench.format_learn_result(record))
     elif args.command == "train":
         return train_command(args, parser)

@@ -103,8 +103,9 @@ def format_env_result(r: EnvBenchResult) -> str:
 
 
 # -- training speed -------------------------------------------------------------
-def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, threads: int = 1) -> dict:
-    """Wall time of MADDPG training, episodes of 100 steps, on this machine.
+def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, threads: int = 1,
+                method: str = "maddpg") -> dict:
+    """Wall time of training (MADDPG, or another method), episodes of 100 steps, on this machine.
 
     Measures the training episodes after the warm-up (acting, game, buffer and
     learning: the steady state) and one evaluation, and from them the time of a
@@ -113,7 +114,7 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
     from igx_lite.maddpg import PRESETS
     from igx_lite.train import Trainer, TrainConfig
 
-    config = TrainConfig(episodes=max(episodes, 1), seed=seed, maddpg=PRESETS[preset], threads=threads)
+    config = TrainConfig(method=method, episodes=max(episodes, 1), seed=seed, maddpg=PRESETS[preset], threads=threads)
     trainer, steady, steady_steps = Trainer(config), 0.0, 0
     for _ in range(episodes):
         learning = len(trainer.buffer) >= config.maddpg.warmup
@@ -128,6 +129,7 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
     evaluation = time.perf_counter() - start
     per_step = steady / max(steady_steps, 1)
     return {
+        "method": method,
         "preset": preset,
         "episodes": episodes,
         "steady_steps": steady_steps,
@@ -140,7 +142,7 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
 
 def format_train_result(r: dict) -> str:
     return (
-        f"MADDPG training, preset {r['preset']}: {r['steady_steps']} steps after the warm-up, {r['updates']} updates\n"
+        f"{r['method']} training, preset {r['preset']}: {r['steady_steps']} steps after the warm-up, {r['updates']} updates\n"
         f"  {r['seconds_per_1000_steps']:.3f} s per 1,000 environment steps ({r['seconds_per_1000_steps']:.2f} ms per step), "
         f"one evaluation {r['evaluation_seconds']:.3f} s;\n"
         f"  a 500 x 100 run with 100 evaluations: about {r['full_run_seconds_estimate']:.0f} s "
@@ -150,7 +152,8 @@ def format_train_result(r: dict) -> str:
 
 # -- learning ---------------------------------------------------------------------
 def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: str | Path = "data/maddpg_learning",
-                workers: int = 2, view_radius: float | str | None = 0.5, progress: bool = True) -> dict:
+                workers: int = 2, view_radius: float | str | None = 0.5, progress: bool = True,
+                method: str = "maddpg") -> dict:
     """Train ``seeds`` runs per preset (resumable), then play them against random agents on the test seeds."""
     from igx_lite.evaluate import cross_play
     from igx_lite.files import atomic_write_json, provenance
@@ -161,8 +164,8 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
 
     out = Path(out)
     specs = [
-        RunSpec(TrainConfig(episodes=episodes, seed=s, maddpg=PRESETS[p], game=GameConfig(view_radius=view_radius)),
-                out / p / f"seed_{s}", command=f"python -m igx_lite bench learn --preset {p} --out {out}")
+        RunSpec(TrainConfig(method=method, episodes=episodes, seed=s, maddpg=PRESETS[p], game=GameConfig(view_radius=view_radius)),
+                out / p / f"seed_{s}", command=f"python -m igx_lite bench learn --method {method} --preset {p} --out {out}")
         for p in presets for s in range(seeds)
     ]
     summaries = run_all(specs, workers=workers, progress=progress)
@@ -173,9 +176,9 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
         play = cross_play(trainer.eval_game, trainer.learner, seeds_)
         preset = next(p for p in presets if spec.out.parent.name == p)
         results.setdefault(preset, []).append({"seed": spec.config.seed, "train_seconds": summary["train_seconds"], **play})
-    record = {"episodes": episodes, "seeds": seeds, "view_radius": view_radius, "results": results}
+    record = {"method": method, "episodes": episodes, "seeds": seeds, "view_radius": view_radius, "results": results}
     for preset in presets:  # one file per preset, beside its runs
-        command = (f"python -m igx_lite bench learn --preset {preset} --seeds {seeds} --episodes {episodes} "
+        command = (f"python -m igx_lite bench learn --method {method} --preset {preset} --seeds {seeds} --episodes {episodes} "
                    f"--view-radius {view_radius} --out {out}")
         atomic_write_json(out / preset / "learn.json", {**record, "results": {preset: results[preset]},
                                                         "provenance": provenance(command)})
@@ -183,7 +186,7 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
 
 
 def format_learn_result(record: dict) -> str:
-    lines = [f"learning benchmark: {record['episodes']} episodes x 100 steps, {record['seeds']} seeds, "
+    lines = [f"learning benchmark, {record.get('method', 'maddpg')}: {record['episodes']} episodes x 100 steps, {record['seeds']} seeds, "
              f"view radius {record['view_radius']}; test on 100 held-out seeds, greedy; mean +/- std over seeds"]
     for preset, runs in record["results"].items():
         lines.append(f"preset {preset} (train {np.mean([r['train_seconds'] for r in runs]):.0f} s per run):")

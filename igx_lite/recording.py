@@ -35,6 +35,7 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,7 @@ def write_episodes(
     episodes: Sequence[int] | None = None,
     app_id: str = "igx_lite",
     recording_id: str | None = None,
+    layers: Sequence[GridLayer] = (),
 ) -> Path:
     """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
 
@@ -122,7 +124,8 @@ def write_episodes(
     frames ``0..T0``, episode 1 starts at ``T0 + 1``, and so on. With them,
     an episode may start on the frame where the previous one ended (a training
     loop's step counter); there the new episode's reset is what the viewer shows.
-    Without ``episodes``, trace ``k`` is episode ``k``.
+    Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
+    grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive).
 
     The file appears under its name only once complete: it is written beside
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
@@ -144,6 +147,8 @@ def write_episodes(
             log_scene(rec, scene, _series_keys(traces))
             for trace, start, episode in zip(traces, starts, episode_ids):
                 log_episode(rec, scene, trace, start, episode)
+            for layer in layers:
+                log_layer(rec, layer)
             rec.flush()
         finally:
             rec.disconnect()  # closes the file
@@ -153,6 +158,40 @@ def write_episodes(
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+@dataclass(frozen=True)
+class GridLayer:
+    """Values on grid cells, drawn as coloured squares at ``world/<path>`` from ``global_step`` on.
+
+    ``centers`` (N, 2) cell centres in arena units, ``values`` (N,), ``cell`` the cell's side.
+    Colours run from dark (``vmin``, default the smallest value) to bright (``vmax``).
+    """
+
+
+    path: str
+    global_step: int
+    centers: np.ndarray
+    values: np.ndarray
+    cell: float
+    vmin: float | None = None
+    vmax: float | None = None
+
+
+def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:
+    """A grid layer, as discs (one per cell) coloured with matplotlib's viridis map."""
+    from matplotlib import colormaps
+
+    values = np.asarray(layer.values, dtype=float)
+    lo = np.nanmin(values) if layer.vmin is None else layer.vmin
+    hi = np.nanmax(values) if layer.vmax is None else layer.vmax
+    scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
+    colors = (colormaps["viridis"](scaled)[:, :3] * 255).astype(np.uint8)
+    rec.set_time("global_step", sequence=int(layer.global_step))
+    rec.log(f"world/{layer.path}",
+            rr.Points2D(layer.centers, radii=layer.cell / 2, colors=colors, draw_order=-10.0),
+            rr.AnyValues(value=values))  # hover a disc to read its value
+    rec.reset_time()
 
 
 def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> None:

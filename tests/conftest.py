@@ -2,7 +2,11 @@
 
 import numpy as np
 import pytest
+import torch
 from mpe2 import simple_tag_v3
+
+# One torch thread, as the kit's training uses: with two, small ops crawl on a busy 2-core machine.
+torch.set_num_threads(1)
 
 
 def mpe2_world_arrays(ref):
