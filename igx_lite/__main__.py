@@ -8,6 +8,7 @@ import sys
 
 from igx_lite.cli_config import add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
+from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.train import METHODS, TrainConfig
@@ -52,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser(
         "train",
-        help="train one run (MADDPG, MADDPG + ICM) and write metrics, checkpoint and summary into --out",
+        help="train one run (MADDPG, MADDPG + ICM, I-Go-Explore) and write metrics, checkpoint and summary into --out",
         description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/checkpoint.pt "
         "and DIR/summary.json. Options not given keep the paper's defaults.",
     )
@@ -71,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
     add_config_options(train, MADDPGConfig, "MADDPG (override the preset)")
     add_config_options(train, ICMConfig, "the curiosity module (methods icm, igx)", rename={"hidden": "icm_hidden", "lr": "icm_lr", "grad_clip": "icm_grad_clip"})
+    add_config_options(train, GoExploreConfig, "the exploration phase (method igx)")
 
     repro = commands.add_parser(
         "reproduce",
@@ -96,6 +98,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             game=GameConfig(**config_overrides(args, GameConfig)),
             maddpg=dataclasses.replace(PRESETS[args.preset], **config_overrides(args, MADDPGConfig)),
             icm=ICMConfig(**config_overrides(args, ICMConfig)),
+            goexplore=GoExploreConfig(**config_overrides(args, GoExploreConfig)),
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)

@@ -28,6 +28,8 @@ def field_docs(cls: type) -> dict[str, str]:
 def _parse_value(kind):
     def parse(text: str):
         if kind is bool:
+            if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
+                raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
             return text.lower() in ("1", "true", "yes")
         if kind == "optional_float":  # a number, or "none"
             return None if text.lower() == "none" else float(text)

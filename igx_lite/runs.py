@@ -64,6 +64,7 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         "steps": config.game.max_steps,
         "train_seconds": round(trainer.train_seconds, 3),
         "env_steps": trainer.env_steps,
+        "explore_steps": trainer.explore_steps,
         "updates": trainer.updates,
         "test": trainer.test(),
         "resumed_at_episode": resumed_at or None,

@@ -27,14 +27,17 @@ from tqdm.auto import tqdm
 
 from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
+from igx_lite.detachment import Coverage
+from igx_lite.goexplore import GoExplore, GoExploreConfig
 from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 
 EVAL_SEED = 1_000_000_000
 TEST_SEED = 2_000_000_000
-METHODS = ("maddpg", "icm")
-"""maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er)."""
+METHODS = ("maddpg", "icm", "igx")
+"""maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er).
+igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training episode."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,9 @@ class TrainConfig:
     """MADDPG's hyperparameters."""
     icm: ICMConfig = field(default_factory=ICMConfig)
     """The curiosity module's hyperparameters (used by methods icm and igx)."""
+    goexplore: GoExploreConfig = field(default_factory=GoExploreConfig)
+    """The exploration phase (method igx); its cell_size also sets the cells of every method's
+    coverage and detachment metrics."""
     eval_every: int = 5
     """Training episodes between evaluations (paper: "for every 5 episodes")."""
     eval_episodes: int = 5
@@ -88,7 +94,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
         return cls(**{**d, "game": GameConfig(**d["game"]), "maddpg": MADDPGConfig(**d["maddpg"]),
-                      "icm": ICMConfig(**d["icm"])})
+                      "icm": ICMConfig(**d["icm"]), "goexplore": GoExploreConfig(**d["goexplore"])})
 
     def with_(self, **changes) -> TrainConfig:
         return replace(self, **changes)
@@ -106,12 +112,17 @@ class Trainer:
         self.learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
         self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
                           if config.method != "maddpg" else None)
-        capacity = min(config.maddpg.buffer_size, config.episodes * config.game.max_steps)
+        self.explorer = (GoExplore(config.game, A, config.goexplore, seed=config.seed)
+                         if config.method == "igx" else None)
+        per_episode = config.game.max_steps + (config.goexplore.explore_steps if self.explorer else 0)
+        capacity = min(config.maddpg.buffer_size, config.episodes * per_episode)
         self.buffer = ReplayBuffer(capacity, A, D)
         self.act_rng = np.random.default_rng([config.seed, 1])  # exploration (policy sampling)
         self.sample_rng = np.random.default_rng([config.seed, 2])  # replay batches
         self.episode = 0  # training episodes finished
-        self.env_steps = 0
+        self.env_steps = 0  # the policy's own steps (exploration phases not counted)
+        self.explore_steps = 0
+        self.coverage = Coverage(A, config.goexplore.cell_size)
         self.updates = 0
         self.train_seconds = 0.0
         self.metrics: list[dict] = []  # one row per evaluation
@@ -140,16 +151,32 @@ class Trainer:
             self.learner.update_targets()
 
     def run_episode(self) -> np.ndarray:
-        """One training episode; returns each agent's episode return (A,)."""
-        obs = self.game.reset(seed=self.config.seed * 1_000_000 + self.episode)
+        """One training episode (then, for igx, an exploration phase); returns each agent's return (A,)."""
+        seed = self.config.seed * 1_000_000 + self.episode
+        obs = self.game.reset(seed=seed)
         total, done = np.zeros(self.game.n_agents), False
+        keep = self.explorer is not None and self.config.goexplore.archive_from_episodes
+        positions, returns, snapshots, actions = [self.game.pos.copy()], [total], [None], []
         while not done:
-            actions = self.learner.act(obs, self.act_rng)
-            next_obs, rewards, done = self.game.step(actions)
-            self.buffer.add(obs, actions, rewards, next_obs)
+            a = self.learner.act(obs, self.act_rng)
+            next_obs, rewards, done = self.game.step(a)
+            self.buffer.add(obs, a, rewards, next_obs)
             self.env_steps += 1
             self.learn_if_due()
             obs, total = next_obs, total + rewards
+            positions.append(self.game.pos.copy())
+            if keep:
+                actions.append(a)
+                returns.append(total)
+                snapshots.append(self.game.snapshot())
+        positions = np.array(positions)
+        self.coverage.add_episode(positions)
+        if keep:
+            self.explorer.add_trajectory(seed, np.array(actions, dtype=np.int8), positions, np.array(returns),
+                                         snapshots, self.episode)
+        if self.explorer is not None:
+            # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
+            self.explore_steps += self.explorer.explore(self.buffer, self.episode, self.learner)["steps"]
         return total
 
     def play_greedy(self, seeds) -> np.ndarray:
@@ -174,6 +201,13 @@ class Trainer:
         contacts = evals[:, 0] / CATCH_REWARD  # every predator gets +10 per contact
         row["eval_contacts"] = float(contacts.mean())
         row["eval_prey_boundary_penalty"] = float((-evals[:, P:].sum(axis=1) - evals[:, 0]).mean())
+        row.update(self.coverage.interval_row(names))
+        if self.explorer is not None:
+            row["explore_steps"] = self.explore_steps
+            for i, n in enumerate(names):
+                row[f"archive_size_{n}"] = len(self.explorer.archives[i])
+                row[f"new_cells_{n}"] = int(self.explorer.new_cells[i])
+            self.explorer.new_cells[:] = 0
         keys = ["critic_loss", "actor_loss"]
         if self.curiosity is not None:
             keys += ["intrinsic_reward", "intrinsic_ratio", "icm_forward_loss", "icm_inverse_accuracy"]
@@ -188,10 +222,13 @@ class Trainer:
             "config": self.config.to_dict(),
             "learner": self.learner.state_dict(),
             "curiosity": self.curiosity.state_dict() if self.curiosity is not None else {},
+            "explorer": self.explorer.state_dict() if self.explorer is not None else {},
+            "coverage": self.coverage.state_dict(),
             "buffer": self.buffer.state_dict(),
             "act_rng": self.act_rng.bit_generator.state,
             "sample_rng": self.sample_rng.bit_generator.state,
             "counters": {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates,
+                         "explore_steps": self.explore_steps,
                          "train_seconds": self.train_seconds},
             "metrics": self.metrics,
         }
@@ -200,11 +237,15 @@ class Trainer:
         self.learner.load_state_dict(state["learner"])
         if self.curiosity is not None:
             self.curiosity.load_state_dict(state["curiosity"])
+        if self.explorer is not None:
+            self.explorer.load_state_dict(state["explorer"])
+        self.coverage.load_state_dict(state["coverage"])
         self.buffer.load_state_dict(state["buffer"])
         self.act_rng.bit_generator.state = state["act_rng"]
         self.sample_rng.bit_generator.state = state["sample_rng"]
         c = state["counters"]
         self.episode, self.env_steps, self.updates = c["episode"], c["env_steps"], c["updates"]
+        self.explore_steps = c["explore_steps"]
         self.train_seconds = c["train_seconds"]
         self.metrics = list(state["metrics"])
         self._returns, self._losses = [], []  # empty right after an evaluation, when checkpoints fall

@@ -1,0 +1,251 @@
+"""Go-Explore's exploration phase at the end of each episode: I-Go-Explore (notebook 03_go_explore).
+
+Ecoffet et al. 2021, as the paper appends it to every training episode:
+
+    after each training episode:
+        choose an agent whose archive drives this phase          (interpretation 1)
+        select a cell of its archive, weight 1 / sqrt(times chosen + 1)
+        return: restore the cell's snapshot (or replay its seed and joint actions)
+        explore `explore_steps` steps from there, every agent acting at random
+        store the transitions in the replay buffer (rewards: extrinsic; the
+            curiosity module adds intrinsic ones when a batch is drawn)
+        update every agent's archive with the cells it reached
+
+A *cell* is a coarse discretisation of what an agent knows of the state: its own
+position on a grid of side ``cell_size``. An archive keeps, for each of its cells,
+the shortest way found to reach it: the reset seed and the joint actions from the
+reset, their number, the agent's return along them (the score), a snapshot of the
+game there, and how often the cell was seen and chosen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from igx_lite.env import N_ACTIONS, ConfigError, GameState, TagGame
+from igx_lite.rollout import replay
+
+DRIVERS = ("round_robin", "prey", "random")
+POLICIES = ("random", "policy")
+RETURNS = ("restore", "replay")
+
+
+@dataclass(frozen=True)
+class GoExploreConfig:
+    """The exploration phase's settings. Defaults: the paper (experiment 1), else Go-Explore."""
+
+    explore_steps: int = 50
+    """Steps per exploration phase (paper: 50 in experiment 1, 10 in experiment 2 and in the short
+    setting of experiment 3: half the episode length)."""
+    cell_size: float = 0.2
+    """Side of a cell of an agent's own position (a 10 x 10 grid over the arena [-1, 1]^2, finer
+    than a predator's view radius 0.5 and coarser than its reach in one step, about 0.1)."""
+    selection_power: float = 0.5
+    """A cell's selection weight is 1 / (times chosen + 1) ** power (Go-Explore: 0.5); 0: uniform."""
+    repeat_prob: float = 0.95
+    """Random exploration repeats an agent's previous action with this probability (Go-Explore:
+    0.95), so that it travels rather than jitters."""
+    explore_policy: str = "random"
+    """"random": uniform random actions (with repeats), as Go-Explore; "policy": the current
+    policies, sampled."""
+    driver: str = "round_robin"
+    """Whose archive chooses the cell: "round_robin" (agent k mod n in phase k), "prey" (the prey's
+    always), "random". Interpretation 1."""
+    return_by: str = "restore"
+    """"restore": put the snapshot back (exactly where a replay lands, and cheap); "replay": reset
+    with the cell's seed and replay its joint actions, as the paper says."""
+    archive_from_episodes: bool = True
+    """Also add the cells the training episodes reach, not only those of exploration phases."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.explore_steps, bool) or not isinstance(self.explore_steps, int) or self.explore_steps < 1:
+            raise ConfigError(f"explore_steps = {self.explore_steps!r} is not allowed: expected an integer >= 1")
+        if not self.cell_size > 0:
+            raise ConfigError(f"cell_size = {self.cell_size!r} is not allowed: expected a number > 0")
+        if not self.selection_power >= 0:
+            raise ConfigError(f"selection_power = {self.selection_power!r} is not allowed: expected >= 0")
+        if not 0 <= self.repeat_prob < 1:
+            raise ConfigError(f"repeat_prob = {self.repeat_prob!r} is not allowed: expected 0 <= repeat_prob < 1")
+        for name, allowed in (("explore_policy", POLICIES), ("driver", DRIVERS), ("return_by", RETURNS)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected one of {', '.join(allowed)}")
+
+
+def cells_of(pos: np.ndarray, cell_size: float) -> np.ndarray:
+    """(n, 2) positions -> (n, 2) integer grid cells: floor(x / cell_size). Exact floats are not cells."""
+    return np.floor(pos / cell_size).astype(np.int64)
+
+
+@dataclass
+class CellEntry:
+    """The shortest known way to one cell, and how the archive has used it."""
+
+    seed: int  # reset seed of the trajectory
+    actions: np.ndarray  # (length, n_agents) joint actions from the reset
+    returns: np.ndarray  # (n_agents,) every agent's return along the trajectory
+    snapshot: GameState  # the game when the cell was reached
+    found: int  # training episode in which the cell was first reached
+    seen: int = 1  # times the cell was reached
+    chosen: int = 0  # times it was selected for an exploration phase
+
+    @property
+    def length(self) -> int:
+        return len(self.actions)
+
+
+@dataclass
+class Archive:
+    """One agent's cells: ``entries[cell] -> CellEntry``; the score of a way is this agent's return."""
+
+    agent: int
+    entries: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def visit(self, cell: tuple, seed: int, actions: np.ndarray, returns: np.ndarray, snapshot, episode: int) -> bool:
+        """Record that ``cell`` was reached by ``actions`` from ``seed``; True if the cell is new.
+
+        A known cell's way is replaced when the new one is shorter, or as short with a higher
+        score (Go-Explore's rule, with the paper's "fewer trajectory steps" first); its counts stay.
+        """
+        entry = self.entries.get(cell)
+        if entry is None:
+            self.entries[cell] = CellEntry(seed, actions, returns, snapshot, episode)
+            return True
+        entry.seen += 1
+        shorter = len(actions) < entry.length
+        if shorter or (len(actions) == entry.length and returns[self.agent] > entry.returns[self.agent]):
+            entry.seed, entry.actions, entry.returns, entry.snapshot = seed, actions, returns, snapshot
+        return False
+
+    def weights(self, power: float) -> tuple[list, np.ndarray]:
+        """The cells and their selection probabilities, proportional to 1 / (chosen + 1) ** power."""
+        cells = list(self.entries)
+        w = np.array([1.0 / (self.entries[c].chosen + 1) ** power for c in cells])
+        return cells, w / w.sum()
+
+    def select(self, rng: np.random.Generator, power: float) -> tuple:
+        cells, p = self.weights(power)
+        cell = cells[rng.choice(len(cells), p=p)]
+        self.entries[cell].chosen += 1
+        return cell
+
+
+class GoExplore:
+    """The per-agent archives and the exploration phase."""
+
+    def __init__(self, game_config, n_agents: int, config: GoExploreConfig, seed: int) -> None:
+        self.config, self.n_agents = config, n_agents
+        # The exploration game has no step limit of its own: a phase that starts late in an
+        # episode runs its full length (interpretation 2).
+        self.game = TagGame(type(game_config)(**{**vars(game_config), "max_steps": 10**9}))
+        self.archives = [Archive(i) for i in range(n_agents)]
+        self.rng = np.random.default_rng([seed, 3])
+        self.phases = 0
+        self.new_cells = np.zeros(n_agents, dtype=np.int64)  # found since the counter was last read
+
+    # -- archives -------------------------------------------------------------------
+    def add_trajectory(self, seed: int, actions: np.ndarray, positions: np.ndarray, returns: np.ndarray,
+                       snapshots: list, episode: int, start: int = 0) -> None:
+        """Update every agent's archive with the frames after ``start`` of a trajectory from ``seed``.
+
+        ``actions`` (T, A): the joint actions from the reset; frame t (0..T) is the game after
+        ``actions[:t]``. ``positions`` (T + 1 - start, E, 2) and ``returns`` (T + 1 - start, A):
+        positions and every agent's return so far at frames start..T; ``snapshots`` likewise.
+        """
+        cells = cells_of(positions[:, : self.n_agents], self.config.cell_size)  # (frames, A, 2)
+        for k in range(1, len(positions)):
+            t = start + k
+            for i, archive in enumerate(self.archives):
+                new = archive.visit(tuple(cells[k, i].tolist()), seed, actions[:t], returns[k], snapshots[k], episode)
+                self.new_cells[i] += new
+
+    def driver(self) -> int:
+        if self.config.driver == "prey":
+            return self.n_agents - 1
+        if self.config.driver == "random":
+            return int(self.rng.integers(self.n_agents))
+        return self.phases % self.n_agents
+
+    # -- one phase --------------------------------------------------------------------
+    def go(self, entry: CellEntry) -> np.ndarray:
+        """Return to a cell: restore its snapshot, or replay its trajectory; the observation there."""
+        if self.config.return_by == "restore":
+            return self.game.restore(entry.snapshot)
+        return replay(self.game, entry.seed, entry.actions)
+
+    def explore_actions(self, obs: np.ndarray, previous: np.ndarray, learner) -> np.ndarray:
+        if self.config.explore_policy == "policy" and learner is not None:
+            return learner.act(obs, self.rng)
+        fresh = self.rng.integers(0, N_ACTIONS, self.n_agents)  # each agent repeats with repeat_prob
+        return np.where(self.rng.random(self.n_agents) < self.config.repeat_prob, previous, fresh)
+
+    def explore(self, buffer, episode: int, learner=None) -> dict:
+        """One exploration phase; its transitions go into ``buffer``. Returns what it did."""
+        agent = self.driver()
+        self.phases += 1
+        archive = self.archives[agent]
+        if len(archive) == 0:
+            return {"agent": agent, "steps": 0}
+        cell = archive.select(self.rng, self.config.selection_power)
+        entry = archive.entries[cell]
+        obs = self.go(entry)
+        positions, returns, snapshots = [self.game.pos.copy()], [entry.returns], [entry.snapshot]
+        new_actions, a = [], self.rng.integers(0, N_ACTIONS, self.n_agents)
+        for _ in range(self.config.explore_steps):
+            a = self.explore_actions(obs, a, learner)
+            next_obs, r, _ = self.game.step(a)
+            buffer.add(obs, a, r, next_obs)
+            obs = next_obs
+            new_actions.append(a)
+            positions.append(self.game.pos.copy())
+            returns.append(returns[-1] + r)
+            snapshots.append(self.game.snapshot())
+        actions = np.concatenate([entry.actions, np.array(new_actions, dtype=entry.actions.dtype)])
+        self.add_trajectory(entry.seed, actions, np.array(positions), np.array(returns), snapshots, episode,
+                            start=entry.length)
+        return {"agent": agent, "cell": cell, "steps": self.config.explore_steps, "start": entry.length,
+                "positions": np.array(positions)}
+
+    # -- checkpoints --------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Archives as flat tensors (checkpoints load with ``weights_only=True``), plus counters."""
+        import torch
+
+        archives = []
+        for archive in self.archives:
+            entries = list(archive.entries.items())
+            e = [entry for _, entry in entries]
+            archives.append({
+                "cells": torch.tensor([c for c, _ in entries], dtype=torch.int64).view(-1, 2),
+                "seeds": torch.tensor([x.seed for x in e], dtype=torch.int64),
+                "lengths": torch.tensor([x.length for x in e], dtype=torch.int64),
+                "actions": torch.from_numpy(np.concatenate([x.actions for x in e]) if e else np.zeros((0, self.n_agents), np.int8)),
+                "returns": torch.from_numpy(np.array([x.returns for x in e]).reshape(-1, self.n_agents)),
+                "counts": torch.tensor([[x.found, x.seen, x.chosen] for x in e], dtype=torch.int64).view(-1, 3),
+                "pos": torch.from_numpy(np.array([x.snapshot.pos for x in e]).reshape(len(e), -1, 2)),
+                "vel": torch.from_numpy(np.array([x.snapshot.vel for x in e]).reshape(len(e), -1, 2)),
+                "t": torch.tensor([x.snapshot.t for x in e], dtype=torch.int64),
+                "rng": [x.snapshot.rng for x in e],
+            })
+        return {"archives": archives, "rng": self.rng.bit_generator.state, "phases": self.phases,
+                "new_cells": torch.from_numpy(self.new_cells.copy())}
+
+    def load_state_dict(self, state: dict) -> None:
+        for archive, a in zip(self.archives, state["archives"]):
+            archive.entries = {}
+            ends = np.cumsum(a["lengths"].numpy())
+            actions = a["actions"].numpy()
+            for k, cell in enumerate(a["cells"].tolist()):
+                found, seen, chosen = a["counts"][k].tolist()
+                snapshot = GameState(a["pos"][k].numpy().copy(), a["vel"][k].numpy().copy(), int(a["t"][k]), a["rng"][k])
+                archive.entries[tuple(cell)] = CellEntry(
+                    int(a["seeds"][k]), actions[ends[k] - a["lengths"][k] : ends[k]], a["returns"][k].numpy().copy(),
+                    snapshot, found, seen, chosen)
+        self.rng.bit_generator.state = state["rng"]
+        self.phases = state["phases"]
+        self.new_cells = state["new_cells"].numpy().copy()

@@ -1,0 +1,160 @@
+"""Go-Explore's archive, selection, return and exploration phase, and I-Go-Explore runs."""
+
+import numpy as np
+import pytest
+
+from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.goexplore import Archive, GoExplore, GoExploreConfig, cells_of
+from igx_lite.maddpg import MADDPGConfig
+from igx_lite.replay import ReplayBuffer
+from igx_lite.rollout import play_episode, random_policy, replay
+from igx_lite.runs import train_run
+from igx_lite.train import TrainConfig, Trainer
+
+
+def snap(game):
+    return game.snapshot()
+
+
+def test_cells_are_a_coarse_grid_of_positions_not_exact_floats():
+    pos = np.array([[0.01, 0.19], [0.199, -0.01], [-0.2, 1.0]])
+    np.testing.assert_array_equal(cells_of(pos, 0.2), [[0, 0], [0, -1], [-1, 5]])
+
+
+def test_a_new_cell_is_added_and_a_known_one_replaced_only_by_a_shorter_or_better_way():
+    game = TagGame()
+    game.reset(seed=0)
+    archive = Archive(agent=0)
+    long_way = np.zeros((10, 4), np.int8)
+    assert archive.visit((1, 2), 7, long_way, np.array([5.0, 0, 0, 0]), snap(game), episode=3) is True
+    assert archive.visit((1, 2), 8, long_way[:12], np.array([9.0, 0, 0, 0]), snap(game), episode=4) is False
+    entry = archive.entries[(1, 2)]
+    assert (entry.seed, entry.length, entry.seen, entry.found) == (8, 10, 2, 3)  # same length, higher score wins
+    archive.visit((1, 2), 9, long_way[:4], np.array([-1.0, 0, 0, 0]), snap(game), episode=5)
+    assert (entry.seed, entry.length, entry.seen) == (9, 4, 3)  # shorter wins, whatever its score
+    archive.visit((1, 2), 10, long_way[:6], np.array([99.0, 0, 0, 0]), snap(game), episode=6)
+    assert (entry.seed, entry.length, entry.seen) == (9, 4, 4)  # longer never replaces
+    assert len(archive) == 1
+
+
+def test_selection_weights_are_one_over_sqrt_of_times_chosen_plus_one_and_reproducible():
+    game = TagGame()
+    game.reset(seed=0)
+    archive = Archive(agent=0)
+    for k in range(3):
+        archive.visit((k, 0), 0, np.zeros((1, 4), np.int8), np.zeros(4), snap(game), 0)
+    archive.entries[(0, 0)].chosen, archive.entries[(1, 0)].chosen = 3, 8
+    cells, p = archive.weights(0.5)
+    w = np.array([1 / 2, 1 / 3, 1.0])
+    np.testing.assert_allclose(p, w / w.sum())
+    picks = lambda seed: [archive.select(np.random.default_rng(seed), 0.5) for _ in range(5)]  # noqa: E731
+    chosen_before = {c: e.chosen for c, e in archive.entries.items()}
+    first = picks(1)
+    for c, e in archive.entries.items():
+        e.chosen = chosen_before[c]
+    assert picks(1) == first
+
+
+def test_returning_by_replay_reaches_exactly_the_state_restoring_the_snapshot_gives():
+    game = TagGame()
+    trace = play_episode(game, random_policy(4, np.random.default_rng(1)), seed=21)
+    explorer = GoExplore(GameConfig(), 4, GoExploreConfig(), seed=0)
+    game.reset(seed=21)
+    snapshots = [None]
+    for a in trace.actions:
+        game.step(a)
+        snapshots.append(game.snapshot())
+    explorer.add_trajectory(21, trace.actions.astype(np.int8), trace.positions, np.cumsum(
+        np.vstack([np.zeros((1, 4)), trace.rewards]), axis=0), snapshots, episode=0)
+    for entry in list(explorer.archives[3].entries.values())[:10]:
+        by_restore = explorer.game.restore(entry.snapshot).copy()
+        pos_restore, vel_restore = explorer.game.pos.copy(), explorer.game.vel.copy()
+        by_replay = replay(explorer.game, entry.seed, entry.actions)
+        np.testing.assert_array_equal(by_restore, by_replay)
+        np.testing.assert_array_equal(pos_restore, explorer.game.pos)
+        np.testing.assert_array_equal(vel_restore, explorer.game.vel)
+
+
+@pytest.mark.parametrize("return_by", ["restore", "replay"])
+def test_each_exploration_phase_adds_exactly_the_configured_number_of_transitions(return_by):
+    config = GoExploreConfig(explore_steps=13, return_by=return_by)
+    explorer = GoExplore(GameConfig(max_steps=20), 4, config, seed=0)
+    game = TagGame(GameConfig(max_steps=20))
+    trace = play_episode(game, random_policy(4, np.random.default_rng(0)), seed=5)
+    game.reset(seed=5)
+    snapshots = [None] + [game.step(a) and game.snapshot() for a in trace.actions]
+    returns = np.vstack([np.zeros((1, 4)), np.cumsum(trace.rewards, axis=0)])
+    explorer.add_trajectory(5, trace.actions.astype(np.int8), trace.positions, returns, snapshots, episode=0)
+    buffer = ReplayBuffer(1000, 4, 16)
+    for phase in range(6):
+        before = len(buffer)
+        info = explorer.explore(buffer, episode=phase)
+        assert len(buffer) - before == 13 == info["steps"]
+    assert explorer.phases == 6
+    # Cells found while exploring carry the whole way from the reset: cell's trajectory + the phase's steps.
+    longest = max(e.length for a in explorer.archives for e in a.entries.values())
+    assert longest > 20
+
+
+def test_round_robin_lets_every_agents_archive_drive_in_turn():
+    explorer = GoExplore(GameConfig(), 4, GoExploreConfig(), seed=0)
+    drivers = []
+    for _ in range(8):
+        drivers.append(explorer.driver())
+        explorer.phases += 1
+    assert drivers == [0, 1, 2, 3, 0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("field, value", [("explore_steps", 0), ("cell_size", 0.0), ("driver", "nobody"),
+                                          ("return_by", "teleport"), ("repeat_prob", 1.0)])
+def test_bad_exploration_settings_raise_a_clear_error(field, value):
+    with pytest.raises(ConfigError, match=field):
+        GoExploreConfig(**{field: value})
+
+
+SMALL_IGX = TrainConfig(
+    method="igx", episodes=6, seed=1, game=GameConfig(max_steps=20), eval_every=2, eval_episodes=2, test_episodes=3,
+    checkpoint_every=2, maddpg=MADDPGConfig(hidden=16, batch_size=32, warmup=40, update_every=5),
+    goexplore=GoExploreConfig(explore_steps=10),
+)
+
+
+def test_an_igx_run_is_deterministic_grows_archives_and_resumes_exactly_with_them(tmp_path, monkeypatch):
+    whole = train_run(SMALL_IGX, tmp_path / "whole", progress=False)
+    again = train_run(SMALL_IGX, tmp_path / "again", progress=False)
+    assert whole["test"] == again["test"] and whole["explore_steps"] == 60
+    text = (tmp_path / "whole" / "metrics.csv").read_text()
+    assert text.split("\n")[0].count("archive_size_") == 4 and "detachment_agent_0" in text
+
+    original = Trainer.run_episode
+
+    def dies(self):
+        if self.episode == 4:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(Trainer, "run_episode", dies)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(SMALL_IGX, tmp_path / "killed", progress=False)
+    monkeypatch.setattr(Trainer, "run_episode", original)
+    resumed = train_run(SMALL_IGX, tmp_path / "killed", resume=True, progress=False)
+    assert resumed["test"] == whole["test"]
+    strip = lambda t: [",".join(r.split(",")[:-1]) for r in t.splitlines()]  # noqa: E731
+    assert strip((tmp_path / "killed" / "metrics.csv").read_text()) == strip(text)
+
+
+def test_the_archive_survives_a_checkpoint_round_trip():
+    t = Trainer(SMALL_IGX)
+    for _ in range(3):
+        t.run_episode()
+        t.episode += 1
+    state = t.explorer.state_dict()
+    other = Trainer(SMALL_IGX)
+    other.explorer.load_state_dict(state)
+    for a, b in zip(t.explorer.archives, other.explorer.archives):
+        assert a.entries.keys() == b.entries.keys()
+        for cell, e in a.entries.items():
+            f = b.entries[cell]
+            assert (e.seed, e.length, e.found, e.seen, e.chosen) == (f.seed, f.length, f.found, f.seen, f.chosen)
+            np.testing.assert_array_equal(e.actions, f.actions)
+            np.testing.assert_array_equal(e.snapshot.pos, f.snapshot.pos)
