@@ -8,6 +8,7 @@ import sys
 
 from igx_lite.cli_config import add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
+from igx_lite.experiments import EXPERIMENTS
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
@@ -76,13 +77,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     repro = commands.add_parser(
         "reproduce",
-        help="run the kit's experiments and write results under data/",
-        description="Run the experiments and write results with provenance under --out. "
-        "So far: the random-play baselines of the paper's two episode lengths.",
+        help="run the paper's experiments (several seeds, both cores) and write results under data/",
+        description="Run every run the named experiments need, one process per run (finished runs are skipped, "
+        "unfinished ones resume), then write tables, figures and recordings under OUT/PRESET/. "
+        "'baseline' writes the random-play baselines.",
     )
-    repro.add_argument("--episodes", type=positive_int, default=1000, help="random episodes per setting (default 1000)")
-    repro.add_argument("--seed", type=int, default=0, help="first reset seed; episode k uses seed+k (default 0)")
-    repro.add_argument("--out", default="data", help="results folder (default data)")
+    repro.add_argument("what", nargs="*", default=["all"], choices=["all", "baseline", *EXPERIMENTS],
+                       help="experiments to run (default: all = exp1 exp2 exp3 and the baseline)")
+    repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
+    repro.add_argument("--preset", choices=list(PRESETS), default="default",
+                       help="default: one update per 100 steps (minutes); per-step: one per step (hours)")
+    repro.add_argument("--workers", type=positive_int, default=2, help="parallel runs (default: 2, one per core)")
+    repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
+    repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
+    repro.add_argument("--episodes", type=positive_int, default=1000, help="baseline: random episodes per setting")
     return parser
 
 
@@ -137,8 +145,15 @@ def main(argv: list[str] | None = None) -> int:
         return train_command(args, parser)
     elif args.command == "reproduce":
         from igx_lite.experiments import reproduce_baselines
+        from igx_lite.reproduce import reproduce
 
-        reproduce_baselines(episodes=args.episodes, seed=args.seed, out=args.out, argv=sys.argv)
+        out = args.out or ("runs/smoke" if args.smoke else "data")
+        what = set(args.what)
+        names = [n for n in EXPERIMENTS if n in what or "all" in what]
+        if "baseline" in what or "all" in what:
+            reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
+        if names:
+            reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
     return 0
 
 

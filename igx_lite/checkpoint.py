@@ -27,8 +27,11 @@ def save_checkpoint(path: str | Path, state: dict) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
-def load_checkpoint(path: str | Path, config: dict) -> dict:
-    """Read ``path`` and check it was written by a run with exactly this ``config``."""
+def load_checkpoint(path: str | Path, config: dict, normalise=None) -> dict:
+    """Read ``path`` and check it was written by a run with exactly this ``config``.
+
+    ``normalise`` (optional) maps a stored config to its current form before comparing.
+    """
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
@@ -40,8 +43,14 @@ def load_checkpoint(path: str | Path, config: dict) -> dict:
         raise CheckpointError(f"{path} is not an igx_lite checkpoint")
     if state.get("version") != VERSION:
         raise CheckpointError(f"{path} has checkpoint version {state.get('version')}; this kit reads {VERSION}")
-    if state.get("config") != config:
-        diff = sorted(_differences(state.get("config", {}), config))
+    stored = state.get("config", {})
+    if normalise is not None and isinstance(stored, dict):
+        try:
+            stored = normalise(stored)
+        except (TypeError, ValueError):
+            pass  # reported as a difference below
+    if stored != config:
+        diff = sorted(_differences(stored, config))
         raise CheckpointError(
             f"{path} belongs to a run with another configuration; differing fields: {', '.join(diff)}. "
             "Resume with the same options, or train into a new --out folder."

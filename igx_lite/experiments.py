@@ -1,8 +1,13 @@
 """The experiments, as data: what ``python -m igx_lite reproduce`` runs and writes under data/.
 
-So far the reference every learning result is compared against: random play in
-the paper's two episode lengths (100 steps: experiments 1 and 3; 20 steps:
-experiment 2), with the paper's 3 predators, 1 prey, 2 landmarks, radius 0.5.
+The paper's three experiments (notebooks 04-06), each a table of methods, and the
+reference every learning result is compared against: random play in the paper's
+two episode lengths (100 steps: experiments 1 and 3; 20 steps: experiment 2).
+
+Runs are grouped by what they train; an experiment names the groups it shows, so
+runs that two experiments share (the paper reuses experiment 1's numbers in its
+tables 2 and 3) are trained once. Each group has one folder per seed:
+``data/<regime>/<group>/seed_<k>``.
 """
 
 from __future__ import annotations
@@ -14,9 +19,75 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from dataclasses import dataclass
+
 from igx_lite.env import CATCH_REWARD, GameConfig
 from igx_lite.files import atomic_write_json, provenance
+from igx_lite.goexplore import GoExploreConfig
+from igx_lite.maddpg import PRESETS
 from igx_lite.rollout import random_play
+from igx_lite.train import TrainConfig
+
+EPISODES = 500
+"""Training episodes of every run (paper, experiment 1: 500; experiments 2 and 3: unstated, the same)."""
+TEST_EPISODES = 100
+"""Test episodes after training (paper: 100, each as long as the training episodes)."""
+
+
+def group_config(group: str, seed: int, preset: str = "default", episodes: int = EPISODES) -> TrainConfig:
+    """The training run of ``group`` (e.g. "long_igx50": 100-step episodes, I-Go-Explore, 50 exploration steps)."""
+    length, method = group.split("_", 1)
+    steps = {"long": 100, "short": 20}[length]
+    explore = 50
+    if method.startswith("igx"):
+        explore, method = int(method[3:]), "igx"
+    return TrainConfig(method=method, episodes=episodes, seed=seed, game=GameConfig(max_steps=steps),
+                       maddpg=PRESETS[preset], goexplore=GoExploreConfig(explore_steps=explore),
+                       test_episodes=TEST_EPISODES)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    claim: str  # what the paper claims, quoted
+    columns: dict  # column label -> run group
+    paper: dict  # column label -> (prey, predator each) from the paper's table (None: not in the paper)
+
+
+EXPERIMENTS = {
+    "exp1": Experiment(
+        "exp1",
+        "With the same parameter setups for the training process in ICM and I-Go-Explore, I-Go-Explore has "
+        "higher average rewards during the test",
+        {"ICM": "long_icm", "I-Go-Explore": "long_igx50", "MADDPG": "long_maddpg"},
+        {"ICM": (-786.62, 16.76), "I-Go-Explore": (-268.83, 8.88), "MADDPG": None},
+    ),
+    "exp2": Experiment(
+        "exp2",
+        "there is little difference between the two models in the test environment. Indeed, in the shorter "
+        "steps of training, ICM method showed better performance in prey agent",
+        {"ICM (long)": "long_icm", "I-Go-Explore (long)": "long_igx50", "ICM (short)": "short_icm",
+         "I-Go-Explore (short)": "short_igx10"},
+        {"ICM (long)": (-786.62, 16.76), "I-Go-Explore (long)": (-268.83, 8.88), "ICM (short)": (-15.66, 10.70),
+         "I-Go-Explore (short)": (-22.96, 7.77)},
+    ),
+    "exp3": Experiment(
+        "exp3",
+        "for prey agent, go-explore ICM model with a shorter exploration phase has a better test performance",
+        {"ICM": "long_icm", "I-Go-Explore (50 steps)": "long_igx50", "I-Go-Explore (10 steps)": "long_igx10"},
+        {"ICM": (-786.62, 16.76), "I-Go-Explore (50 steps)": (-268.83, 8.88), "I-Go-Explore (10 steps)": (-143.10, 14.14)},
+    ),
+}
+
+
+def groups_of(names) -> list[str]:
+    """The run groups the named experiments need, each once, in a stable order."""
+    seen = []
+    for name in names:
+        for group in EXPERIMENTS[name].columns.values():
+            if group not in seen:
+                seen.append(group)
+    return seen
 
 BASELINE_SETTINGS = {"long": GameConfig(max_steps=100), "short": GameConfig(max_steps=20)}
 

@@ -33,7 +33,7 @@ class RunSpec:
         path = self.out / SUMMARY
         if not path.exists():
             return False
-        if json.loads(path.read_text())["config"] != self.config.to_dict():
+        if TrainConfig.normalised(json.loads(path.read_text())["config"]) != self.config.to_dict():
             raise RunFolderError(f"{self.out} holds a finished run of another configuration; move it away or choose another folder")
         return True
 

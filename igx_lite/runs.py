@@ -80,5 +80,6 @@ def load_model(out: str | Path) -> Trainer:
     out = Path(out)
     config = TrainConfig.from_dict(json.loads((out / SUMMARY).read_text())["config"])
     trainer = Trainer(config)
-    trainer.learner.load_state_dict(load_checkpoint(out / MODEL, config.to_dict())["learner"])
+    state = load_checkpoint(out / MODEL, config.to_dict(), normalise=TrainConfig.normalised)
+    trainer.learner.load_state_dict(state["learner"])
     return trainer

@@ -45,7 +45,7 @@ class TrainConfig:
     """One training run. Defaults: the paper's experiment 1 protocol."""
 
     method: str = "maddpg"
-    """Which method trains: "maddpg" (later: "icm", "igx")."""
+    """Which method trains: "maddpg", "icm" or "igx" (see METHODS)."""
     episodes: int = 500
     """Training episodes (paper, experiment 1: 500)."""
     seed: int = 0
@@ -93,8 +93,14 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        return cls(**{**d, "game": GameConfig(**d["game"]), "maddpg": MADDPGConfig(**d["maddpg"]),
-                      "icm": ICMConfig(**d["icm"]), "goexplore": GoExploreConfig(**d["goexplore"])})
+        """The config a ``to_dict()`` gave; sections missing from older records take their defaults."""
+        sections = {"game": GameConfig, "maddpg": MADDPGConfig, "icm": ICMConfig, "goexplore": GoExploreConfig}
+        return cls(**{**d, **{k: kind(**d.get(k, {})) for k, kind in sections.items()}})
+
+    @staticmethod
+    def normalised(d: dict) -> dict:
+        """A stored config dict with every field present, for comparing records of different ages."""
+        return TrainConfig.from_dict(d).to_dict()
 
     def with_(self, **changes) -> TrainConfig:
         return replace(self, **changes)
@@ -239,13 +245,14 @@ class Trainer:
             self.curiosity.load_state_dict(state["curiosity"])
         if self.explorer is not None:
             self.explorer.load_state_dict(state["explorer"])
-        self.coverage.load_state_dict(state["coverage"])
+        if "coverage" in state:  # checkpoints written before coverage was tracked have none
+            self.coverage.load_state_dict(state["coverage"])
         self.buffer.load_state_dict(state["buffer"])
         self.act_rng.bit_generator.state = state["act_rng"]
         self.sample_rng.bit_generator.state = state["sample_rng"]
         c = state["counters"]
         self.episode, self.env_steps, self.updates = c["episode"], c["env_steps"], c["updates"]
-        self.explore_steps = c["explore_steps"]
+        self.explore_steps = c.get("explore_steps", 0)
         self.train_seconds = c["train_seconds"]
         self.metrics = list(state["metrics"])
         self._returns, self._losses = [], []  # empty right after an evaluation, when checkpoints fall
@@ -256,7 +263,7 @@ class Trainer:
     @classmethod
     def resume(cls, config: TrainConfig, path: str | Path) -> Trainer:
         trainer = cls(config)
-        trainer.load_state_dict(load_checkpoint(path, config.to_dict()))
+        trainer.load_state_dict(load_checkpoint(path, config.to_dict(), normalise=TrainConfig.normalised))
         return trainer
 
     # -- the loop -----------------------------------------------------------------

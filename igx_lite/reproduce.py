@@ -1,0 +1,167 @@
+"""``python -m igx_lite reproduce``: run the experiments, then tables, figures and recordings (plumbing).
+
+Every run lands in ``<out>/<preset>/<group>/seed_<k>`` (metrics.csv, summary.json
+with provenance, model.pt). A sweep started again skips finished runs and resumes
+unfinished ones from their checkpoints. When the runs are done, it writes
+``<out>/<preset>/results.json`` (every table, with the seeds' numbers),
+``results.md`` (the tables as text), ``figures/*.png`` and ``recordings/*.rrd``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from igx_lite.experiments import EXPERIMENTS, group_config, groups_of
+from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.maddpg import MADDPGConfig
+from igx_lite.runner import RunSpec, run_all
+
+RECORDED_EPISODES = 2
+"""Test episodes recorded per run group (seed 0's trained policy)."""
+
+
+def smoke_config(config):
+    """A tiny version of a run, for tests: a few short episodes and small networks."""
+    return dataclasses.replace(
+        config, episodes=4, eval_every=2, eval_episodes=1, test_episodes=2, checkpoint_every=2,
+        game=dataclasses.replace(config.game, max_steps=min(config.game.max_steps, 10)),
+        maddpg=dataclasses.replace(MADDPGConfig(hidden=8, batch_size=16, warmup=16), update_every=config.maddpg.update_every),
+        goexplore=dataclasses.replace(config.goexplore, explore_steps=min(config.goexplore.explore_steps, 5)),
+    )
+
+
+def specs_for(names, seeds: int, preset: str, out: Path, smoke: bool) -> list[RunSpec]:
+    specs = []
+    for group in groups_of(names):
+        for seed in range(seeds):
+            config = group_config(group, seed, preset)
+            if smoke:
+                config = smoke_config(config)
+            command = f"python -m igx_lite reproduce {' '.join(names)} --seeds {seeds} --preset {preset}"
+            specs.append(RunSpec(config, out / preset / group / f"seed_{seed}", command + (" --smoke" if smoke else "")))
+    return specs
+
+
+def ci95(values) -> tuple[float, float]:
+    """Mean and half-width of a 95% confidence interval of the mean (Student's t over seeds)."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    if len(x) < 2:
+        return float(x.mean()), float("nan")
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def read_metrics(folder: Path) -> list[dict]:
+    with open(folder / "metrics.csv") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
+    """Per group: every seed's test returns and training-time mean returns, and the wall time."""
+    groups: dict = {}
+    for spec, s in zip(specs, summaries):
+        rows = read_metrics(spec.out)
+        train = {k: float(np.mean([r[f"train_return_{k}"] for r in rows])) for k in s["test"]["per_agent"]}
+        g = groups.setdefault(spec.out.parent.name, {"seeds": [], "test_prey": [], "test_predator": [],
+                                                     "train_prey": [], "train_predator": [], "train_seconds": []})
+        g["seeds"].append(s["seed"])
+        g["test_prey"].append(s["test"]["prey"])
+        g["test_predator"].append(float(np.mean(s["test"]["predator_each"])))
+        g["train_prey"].append(float(np.mean([v for k, v in train.items() if k.startswith("agent")])))
+        g["train_predator"].append(float(np.mean([v for k, v in train.items() if k.startswith("adversary")])))
+        g["train_seconds"].append(s["train_seconds"])
+    return groups
+
+
+def format_table(name: str, groups: dict, key: str = "test") -> str:
+    """The paper's table beside ours: mean [95% CI] over seeds, prey and each predator."""
+    exp = EXPERIMENTS[name]
+    lines = [f"{name}: mean episode return over the {key} episodes, mean +/- 95% CI over seeds",
+             f"  {'':24s} {'prey (paper)':>13s} {'prey (ours)':>20s} {'predator (paper)':>17s} "
+             f"{'predator (ours)':>18s} {'s / run':>8s} seeds"]
+    for label, group in exp.columns.items():
+        g = groups[group]
+        paper = exp.paper.get(label)
+        prey, pred = ci95(g[f"{key}_prey"]), ci95(g[f"{key}_predator"])
+        lines.append(
+            f"  {label:24s} {paper[0] if paper else float('nan'):13.2f} {prey[0]:11.2f} +/- {prey[1]:6.2f} "
+            f"{paper[1] if paper else float('nan'):17.2f} {pred[0]:9.2f} +/- {pred[1]:5.2f} "
+            f"{np.mean(g['train_seconds']):8.1f} {len(g['seeds'])}")
+    return "\n".join(lines)
+
+
+def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default", out: str | Path = "data",
+              workers: int = 2, smoke: bool = False, progress: bool = True, record: bool = True) -> dict:
+    """Run every run the named experiments need (skipping finished ones), then write the results."""
+    out = Path(out)
+    specs = specs_for(names, seeds, preset, out, smoke)
+    summaries = run_all(specs, workers=workers, progress=progress)
+    groups = group_results(specs, summaries)
+    folder = out / preset
+    tables = {n: {"test": format_table(n, groups), "train": format_table(n, groups, "train")} for n in names}
+    record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": list(names), "groups": groups,
+                   "provenance": provenance(specs[0].command if specs else "reproduce")}
+    atomic_write_json(folder / "results.json", record_json)
+    text = "\n\n".join(f"{t['test']}\n\n{t['train']}" for t in tables.values())
+    atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+    write_figures(names, specs, folder)
+    if record:
+        write_recordings(specs, folder)
+    for t in tables.values():
+        print(t["test"] + "\n")
+    return record_json
+
+
+def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from igx_lite.plots import plot_experiment, plot_intrinsic
+
+    by_group: dict = {}
+    for spec in specs:
+        by_group.setdefault(spec.out.parent.name, []).append(read_metrics(spec.out))
+    (folder / "figures").mkdir(parents=True, exist_ok=True)
+    for name in names:
+        exp = EXPERIMENTS[name]
+        fig = plot_experiment(exp, {label: by_group[g] for label, g in exp.columns.items()})
+        fig.savefig(folder / "figures" / f"{name}_returns.png", dpi=90)
+        fig = plot_intrinsic(exp, {label: by_group[g] for label, g in exp.columns.items()})
+        if fig is not None:
+            fig.savefig(folder / "figures" / f"{name}_intrinsic.png", dpi=90)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def write_recordings(specs: list[RunSpec], folder: Path) -> None:
+    """A short recording of test episodes of seed 0's trained policy, for every group."""
+    from igx_lite.curiosity import play_with_curiosity
+    from igx_lite.recording import write_episodes
+    from igx_lite.rollout import play_episode
+    from igx_lite.runs import load_model
+    from igx_lite.train import TEST_SEED
+
+    for spec in specs:
+        if spec.config.seed != 0:
+            continue
+        trainer = load_model(spec.out)
+        game = trainer.eval_game
+        seeds = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)
+        if trainer.curiosity is not None:
+            traces = [play_with_curiosity(game, trainer.learner, trainer.curiosity, s) for s in seeds]
+        else:
+            traces = [play_episode(game, trainer.learner.act, s) for s in seeds]
+        write_episodes(folder / "recordings" / f"{spec.out.parent.name}.rrd", game.scene(), traces,
+                       recording_id=f"{folder.name}/{spec.out.parent.name}")
+
+
+def load_results(out: str | Path = "data", preset: str = "default") -> dict:
+    return json.loads((Path(out) / preset / "results.json").read_text())

@@ -1,0 +1,64 @@
+"""The experiment runner: a smoke sweep end to end, resumable, and committed results that match the code."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from igx_lite.experiments import EXPERIMENTS, group_config, groups_of
+from igx_lite.reproduce import reproduce, specs_for
+from igx_lite.runner import RunSpec
+from igx_lite.runs import RunFolderError
+from igx_lite.train import TrainConfig
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def test_a_smoke_sweep_writes_every_run_table_figure_and_recording_and_skips_finished_runs(tmp_path, capsys):
+    result = reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=2, progress=False)
+    folder = tmp_path / "default"
+    for group in groups_of(["exp2"]):
+        for seed in range(2):
+            assert (folder / group / f"seed_{seed}" / "summary.json").exists()
+        assert (folder / "recordings" / f"{group}.rrd").stat().st_size > 0
+    assert {"exp2_returns.png", "exp2_intrinsic.png"} <= {p.name for p in (folder / "figures").iterdir()}
+    assert json.loads((folder / "results.json").read_text())["groups"].keys() == result["groups"].keys()
+    assert "ICM (short)" in (folder / "results.md").read_text() and "-15.66" in capsys.readouterr().out
+    # Started again: nothing is trained twice.
+    stamp = {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
+    reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
+    assert stamp == {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
+
+
+def test_a_folder_holding_a_run_of_another_configuration_is_not_taken_for_finished(tmp_path):
+    spec = specs_for(("exp1",), 1, "default", tmp_path, smoke=True)[0]
+    spec.out.mkdir(parents=True)
+    other = spec.config.with_(seed=9)
+    (spec.out / "summary.json").write_text(json.dumps({"config": other.to_dict()}))
+    with pytest.raises(RunFolderError, match="another configuration"):
+        RunSpec(spec.config, spec.out).finished
+
+
+def test_experiments_share_the_runs_the_paper_reuses():
+    assert EXPERIMENTS["exp3"].columns["ICM"] == EXPERIMENTS["exp1"].columns["ICM"]
+    assert group_config("short_igx10", 0).game.max_steps == 20 and group_config("short_igx10", 0).goexplore.explore_steps == 10
+    assert group_config("long_igx50", 3).goexplore.explore_steps == 50 and group_config("long_maddpg", 0).method == "maddpg"
+
+
+def committed_summaries():
+    """The committed results of reproduce: data/<preset>/<group>/seed_<k>/summary.json."""
+    return sorted(p for p in DATA.glob("*/*/seed_*/summary.json") if p.parts[-3] in groups_of(EXPERIMENTS))
+
+
+@pytest.mark.skipif(not committed_summaries(), reason="no committed results in data/ yet")
+def test_every_committed_result_matches_the_experiment_definitions_in_the_code():
+    checked = 0
+    for path in committed_summaries():
+        preset, group, seed = path.parts[-4], path.parts[-3], int(path.parts[-2].split("_")[1])
+        stored = json.loads(path.read_text())
+        assert TrainConfig.normalised(stored["config"]) == group_config(group, seed, preset).to_dict(), \
+            f"{path} is stale: re-run reproduce"
+        assert TrainConfig.from_dict(stored["config"]).seed == seed
+        assert {"command", "commit", "machine", "date"} <= set(stored["provenance"])
+        checked += 1
+    assert checked > 0
