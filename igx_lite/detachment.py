@@ -34,14 +34,17 @@ class Coverage:
         self.ever = [set() for _ in range(n_agents)]
         self.current = [set() for _ in range(n_agents)]
         self.recent = deque(maxlen=window)  # the last `window` intervals' sets, one list per interval
+        self.last_seen = [{} for _ in range(n_agents)]  # cell -> last training episode that visited it
 
-    def add_episode(self, positions: np.ndarray) -> None:
-        """Positions (T + 1, E, 2) of one training episode of the policy."""
+    def add_episode(self, positions: np.ndarray, episode: int = 0) -> None:
+        """Positions (T + 1, E, 2) of training episode ``episode`` of the policy."""
         agents = positions[:, : self.n_agents]  # (T + 1, A, 2)
         inside = np.all(np.abs(agents) < ARENA, axis=2)  # (T + 1, A)
         cells = cells_of(agents, self.cell_size)
         for i in range(self.n_agents):
-            self.current[i].update(map(tuple, cells[inside[:, i], i].tolist()))
+            visited = set(map(tuple, cells[inside[:, i], i].tolist()))
+            self.current[i] |= visited
+            self.last_seen[i].update(dict.fromkeys(visited, episode))
 
     def interval_row(self, names) -> dict:
         """Metrics of the interval that ends now (call at each evaluation); starts a new interval."""
@@ -60,10 +63,12 @@ class Coverage:
     def state_dict(self) -> dict:
         as_list = lambda cells: sorted(cells)  # noqa: E731  (lists of int pairs: plain data)
         return {"ever": [as_list(c) for c in self.ever], "current": [as_list(c) for c in self.current],
-                "recent": [[as_list(c) for c in interval] for interval in self.recent]}
+                "recent": [[as_list(c) for c in interval] for interval in self.recent],
+                "last_seen": [[[*c, e] for c, e in sorted(d.items())] for d in self.last_seen]}
 
     def load_state_dict(self, state: dict) -> None:
         as_set = lambda cells: {tuple(c) for c in cells}  # noqa: E731
         self.ever = [as_set(c) for c in state["ever"]]
         self.current = [as_set(c) for c in state["current"]]
         self.recent = deque(([as_set(c) for c in interval] for interval in state["recent"]), maxlen=self.window)
+        self.last_seen = [{(x, y): e for x, y, e in d} for d in state.get("last_seen", [[]] * self.n_agents)]

@@ -28,7 +28,8 @@ def plot_curiosity_maps(maps: dict, scene: Scene, state: GameState, vmax: float 
                           extent=(m.xs[0] - half, m.xs[-1] + half, m.ys[0] - half, m.ys[-1] + half))
         draw_world(ax, scene, state, highlight=m.agent)
         ax.set(title=title, xlabel="x", ylabel="y", aspect="equal")
-    fig.colorbar(image, ax=axes[0].tolist(), label=f"intrinsic reward of {scene.names[m.agent]} (mean over actions)")
+    agents = sorted({scene.names[m.agent] for m in maps.values()})
+    fig.colorbar(image, ax=axes[0].tolist(), label=f"intrinsic reward of {', '.join(agents)} (mean over actions)")
     return fig
 
 

@@ -114,7 +114,7 @@ def write_episodes(
     episodes: Sequence[int] | None = None,
     app_id: str = "igx_lite",
     recording_id: str | None = None,
-    layers: Sequence[GridLayer] = (),
+    layers: Sequence[GridLayer | PathLayer] = (),
 ) -> Path:
     """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
 
@@ -125,7 +125,8 @@ def write_episodes(
     an episode may start on the frame where the previous one ended (a training
     loop's step counter); there the new episode's reset is what the viewer shows.
     Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
-    grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive).
+    grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive) and
+    paths (e.g. exploration phases).
 
     The file appears under its name only once complete: it is written beside
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
@@ -148,7 +149,10 @@ def write_episodes(
             for trace, start, episode in zip(traces, starts, episode_ids):
                 log_episode(rec, scene, trace, start, episode)
             for layer in layers:
-                log_layer(rec, layer)
+                if isinstance(layer, PathLayer):
+                    log_path(rec, scene, layer)
+                else:
+                    log_layer(rec, layer)
             rec.flush()
         finally:
             rec.disconnect()  # closes the file
@@ -176,6 +180,26 @@ class GridLayer:
     cell: float
     vmin: float | None = None
     vmax: float | None = None
+
+
+@dataclass(frozen=True)
+class PathLayer:
+    """A path per agent, drawn at ``world/<path>/<agent>`` from ``global_step`` until the next one.
+
+    ``points`` (n, n_agents, 2): e.g. an exploration phase, its own segment of the trajectory.
+    """
+
+    path: str
+    global_step: int
+    points: np.ndarray
+
+
+def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer) -> None:
+    colors = _rgb8(scene.colors[: scene.n_agents])
+    rec.set_time("global_step", sequence=int(layer.global_step))
+    for i, name in enumerate(scene.names[: scene.n_agents]):
+        rec.log(f"world/{layer.path}/{name}", rr.LineStrips2D([layer.points[:, i]], colors=colors[i], radii=TRAIL_LINE))
+    rec.reset_time()
 
 
 def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:

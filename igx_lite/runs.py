@@ -17,7 +17,7 @@ import io
 import json
 from pathlib import Path
 
-from igx_lite.checkpoint import load_checkpoint, save_checkpoint
+from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.train import Trainer, TrainConfig
 
@@ -56,7 +56,10 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         write_metrics(out / METRICS, t.metrics)
 
     trainer.train(on_checkpoint=save, progress=progress)
-    save_checkpoint(out / MODEL, {"config": config.to_dict(), "learner": trainer.learner.state_dict()})
+    model = {"config": config.to_dict(), "learner": trainer.learner.state_dict()}
+    if trainer.curiosity is not None:
+        model["curiosity"] = trainer.curiosity.state_dict()
+    save_checkpoint(out / MODEL, model)
     summary = {
         "method": config.method,
         "seed": config.seed,
@@ -76,10 +79,15 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
 
 
 def load_model(out: str | Path) -> Trainer:
-    """A trainer holding the trained networks of the finished run in ``out`` (no replay buffer)."""
+    """A trainer holding the trained networks (and curiosity modules) of the finished run in ``out``;
+    no replay buffer, no archive."""
     out = Path(out)
     config = TrainConfig.from_dict(json.loads((out / SUMMARY).read_text())["config"])
     trainer = Trainer(config)
     state = load_checkpoint(out / MODEL, config.to_dict(), normalise=TrainConfig.normalised)
     trainer.learner.load_state_dict(state["learner"])
+    if trainer.curiosity is not None:
+        if "curiosity" not in state:
+            raise CheckpointError(f"{out / MODEL} holds no curiosity module (written by an older version); retrain the run")
+        trainer.curiosity.load_state_dict(state["curiosity"])
     return trainer

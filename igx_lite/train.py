@@ -148,7 +148,7 @@ class Trainer:
                 # novelty that has been learnt away no longer pays (notebook 02, interpretation 2).
                 intrinsic, stats = self.curiosity.step(obs, actions, next_obs)  # (B, A) rewards, then learn
                 stats["intrinsic_reward"] = intrinsic.mean(dim=0).numpy()
-                stats["intrinsic_ratio"] = (intrinsic.abs().mean(dim=0) / rewards.abs().mean(dim=0).clamp(min=1e-8)).numpy()
+                stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
                 rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
             stats.update(self.learner.update(obs, actions, rewards, next_obs))
             self._losses.append(stats)
@@ -162,7 +162,8 @@ class Trainer:
         obs = self.game.reset(seed=seed)
         total, done = np.zeros(self.game.n_agents), False
         keep = self.explorer is not None and self.config.goexplore.archive_from_episodes
-        positions, returns, snapshots, actions = [self.game.pos.copy()], [total], [None], []
+        start = self.env_steps + self.explore_steps  # every step so far, exploration included
+        positions, returns, snapshots, actions, step_rewards = [self.game.pos.copy()], [total], [None], [], []
         while not done:
             a = self.learner.act(obs, self.act_rng)
             next_obs, rewards, done = self.game.step(a)
@@ -171,18 +172,23 @@ class Trainer:
             self.learn_if_due()
             obs, total = next_obs, total + rewards
             positions.append(self.game.pos.copy())
+            actions.append(a)
+            step_rewards.append(rewards)
             if keep:
-                actions.append(a)
                 returns.append(total)
                 snapshots.append(self.game.snapshot())
-        positions = np.array(positions)
-        self.coverage.add_episode(positions)
+        positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
+        self.coverage.add_episode(positions, self.episode)
         if keep:
-            self.explorer.add_trajectory(seed, np.array(actions, dtype=np.int8), positions, np.array(returns),
-                                         snapshots, self.episode)
+            self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
+        phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
-            self.explore_steps += self.explorer.explore(self.buffer, self.episode, self.learner)["steps"]
+            phase = self.explorer.explore(self.buffer, self.episode, self.learner)
+            self.explore_steps += phase["steps"]
+        # What the episode did, for views such as igx_lite.training_recording (not checkpointed).
+        self.last_episode = {"seed": seed, "global_step": start, "actions": actions, "positions": positions,
+                             "rewards": np.array(step_rewards), "phase": phase}
         return total
 
     def play_greedy(self, seeds) -> np.ndarray:
@@ -216,9 +222,14 @@ class Trainer:
             self.explorer.new_cells[:] = 0
         keys = ["critic_loss", "actor_loss"]
         if self.curiosity is not None:
-            keys += ["intrinsic_reward", "intrinsic_ratio", "icm_forward_loss", "icm_inverse_accuracy"]
-        for key in keys:
-            values = np.mean([s[key] for s in self._losses], axis=0) if self._losses else [np.nan] * len(names)
+            keys += ["intrinsic_reward", "extrinsic_magnitude", "icm_forward_loss", "icm_inverse_accuracy"]
+        means = {key: np.mean([s[key] for s in self._losses], axis=0) if self._losses else np.full(len(names), np.nan)
+                 for key in keys}
+        if self.curiosity is not None:
+            # The ratio of the interval's mean magnitudes, |r^ir| / |r^er| (r^ir >= 0).
+            with np.errstate(divide="ignore", invalid="ignore"):
+                means["intrinsic_ratio"] = means["intrinsic_reward"] / means["extrinsic_magnitude"]
+        for key, values in means.items():
             row.update({f"{key}_{n}": float(v) for n, v in zip(names, values)})
         self._returns, self._losses = [], []
         return row
@@ -267,9 +278,11 @@ class Trainer:
         return trainer
 
     # -- the loop -----------------------------------------------------------------
-    def train(self, on_checkpoint: Callable[[Trainer], None] | None = None, progress: bool = True) -> None:
-        """Train until ``config.episodes``, calling ``on_checkpoint(self)`` every
-        ``checkpoint_every`` episodes and at the end (e.g. to save)."""
+    def train(self, on_checkpoint: Callable[[Trainer], None] | None = None, progress: bool = True,
+              on_episode: Callable[[Trainer], None] | None = None) -> None:
+        """Train until ``config.episodes``, calling ``on_episode(self)`` after every training episode
+        (e.g. to record it) and ``on_checkpoint(self)`` every ``checkpoint_every`` episodes and at
+        the end (e.g. to save)."""
         cfg = self.config
         bar = tqdm(total=cfg.episodes, initial=self.episode, desc=f"{cfg.method} seed {cfg.seed}",
                    unit="ep", disable=not progress, dynamic_ncols=True)
@@ -278,6 +291,8 @@ class Trainer:
                 start = time.perf_counter()
                 self._returns.append(self.run_episode())
                 self.episode += 1
+                if on_episode is not None:
+                    on_episode(self)
                 if self.episode % cfg.eval_every == 0 or self.episode == cfg.episodes:
                     self.metrics.append(self.evaluation_row())
                 self.train_seconds += time.perf_counter() - start
