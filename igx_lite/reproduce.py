@@ -38,8 +38,8 @@ def smoke_config(config):
 
 def specs_for(names, seeds: int, preset: str, out: Path, smoke: bool) -> list[RunSpec]:
     specs = []
-    for group in groups_of(names):
-        for seed in range(seeds):
+    for seed in range(seeds):  # seed by seed: a sweep stopped early still compares every method
+        for group in groups_of(names):
             config = group_config(group, seed, preset)
             if smoke:
                 config = smoke_config(config)
