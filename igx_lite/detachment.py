@@ -25,7 +25,7 @@ from igx_lite.goexplore import cells_of
 ARENA = 1.0
 """Only positions with |x|, |y| < ARENA count (the arena the prey is punished for leaving)."""
 WINDOW = 10
-"""Evaluation intervals that count as recent (10 x 5 episodes = the last 50 training episodes)."""
+"""Evaluation intervals that count as recent (with eval_every = 5: the last 50 training episodes)."""
 
 
 class Coverage:

@@ -58,7 +58,8 @@ class GoExploreConfig:
     """"restore": put the snapshot back (exactly where a replay lands, and cheap); "replay": reset
     with the cell's seed and replay its joint actions, as the paper says."""
     archive_from_episodes: bool = True
-    """Also add the cells the training episodes reach, not only those of exploration phases."""
+    """Also add the cells the training episodes reach, not only those of exploration phases
+    (without: only each episode's reset state, where exploration starts from)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.explore_steps, bool) or not isinstance(self.explore_steps, int) or self.explore_steps < 1:
@@ -163,6 +164,15 @@ class GoExplore:
             for i, archive in enumerate(self.archives):
                 new = archive.visit(tuple(cells[k, i].tolist()), seed, actions[:t], returns[k], snapshots[k], episode)
                 self.new_cells[i] += new
+
+    def add_start(self, seed: int, positions: np.ndarray, episode: int) -> None:
+        """Add the reset state of ``seed`` (positions (E, 2)), reached by no action at all."""
+        self.game.reset(seed=seed)
+        snapshot = self.game.snapshot()
+        cells = cells_of(positions[None, : self.n_agents], self.config.cell_size)[0]
+        for i, archive in enumerate(self.archives):
+            self.new_cells[i] += archive.visit(tuple(cells[i].tolist()), seed, np.zeros((0, self.n_agents), np.int8),
+                                               np.zeros(self.n_agents), snapshot, episode)
 
     def driver(self) -> int:
         if self.config.driver == "prey":

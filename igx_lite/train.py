@@ -181,6 +181,8 @@ class Trainer:
         self.coverage.add_episode(positions, self.episode)
         if keep:
             self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
+        elif self.explorer is not None:  # at least the reset state, where Go-Explore's archive starts
+            self.explorer.add_start(seed, positions[0], self.episode)
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).

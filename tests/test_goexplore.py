@@ -158,3 +158,13 @@ def test_the_archive_survives_a_checkpoint_round_trip():
             assert (e.seed, e.length, e.found, e.seen, e.chosen) == (f.seed, f.length, f.found, f.seen, f.chosen)
             np.testing.assert_array_equal(e.actions, f.actions)
             np.testing.assert_array_equal(e.snapshot.pos, f.snapshot.pos)
+
+
+def test_without_episode_cells_the_archive_still_starts_from_the_reset_states_and_explores():
+    config = SMALL_IGX.with_(goexplore=GoExploreConfig(explore_steps=10, archive_from_episodes=False))
+    t = Trainer(config)
+    for _ in range(3):
+        t.run_episode()
+        t.episode += 1
+    assert t.explore_steps == 30
+    assert all(len(a) > 1 for a in t.explorer.archives)
