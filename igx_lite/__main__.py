@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train/learn: training episodes (default: 500; train with per-step: 20)")
     bench.add_argument("--method", nargs="+", choices=list(METHODS), default=["maddpg"],
                        help="train: the methods to time; learn: the method to train (the first) (default: maddpg)")
+    bench.add_argument("--threads", type=positive_int, default=1, help="train: torch threads (default: 1)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
     bench.add_argument("--workers", type=positive_int, default=2, help="learn: parallel runs (default: 2)")
     bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
@@ -135,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
             for method in args.method:
                 for p in presets:
                     episodes = args.episodes or (500 if p == "default" else 20)
-                    print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method)))
+                    print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
+                                                                          threads=args.threads)))
         else:
             radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
             record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,

@@ -130,6 +130,7 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
     per_step = steady / max(steady_steps, 1)
     return {
         "method": method,
+        "threads": threads,
         "preset": preset,
         "episodes": episodes,
         "steady_steps": steady_steps,
@@ -146,7 +147,7 @@ def format_train_result(r: dict) -> str:
         f"  {r['seconds_per_1000_steps']:.3f} s per 1,000 environment steps ({r['seconds_per_1000_steps']:.2f} ms per step), "
         f"one evaluation {r['evaluation_seconds']:.3f} s;\n"
         f"  a 500 x 100 run with 100 evaluations: about {r['full_run_seconds_estimate']:.0f} s "
-        f"({machine()}, torch threads 1)"
+        f"({machine()}, torch threads {r['threads']})"
     )
 
 
