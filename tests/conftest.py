@@ -30,3 +30,31 @@ def make_mpe2():
     yield make
     for env in envs:
         env.close()
+
+
+def metrics_without_time(path):
+    """metrics.csv lines with the wall-time column (the last) dropped: what must match between runs."""
+    return [",".join(line.split(",")[:-1]) for line in path.read_text().splitlines()]
+
+
+def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: int = 4):
+    """Kill a run in episode ``die_at + 1`` (after a checkpoint), resume it, and compare with ``tmp_path/whole``."""
+    from igx_lite.runs import train_run
+    from igx_lite.train import Trainer
+
+    whole = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
+    original = Trainer.run_episode
+
+    def dies(self):
+        if self.episode == die_at:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(Trainer, "run_episode", dies)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(config, tmp_path / "killed", progress=False)
+    monkeypatch.setattr(Trainer, "run_episode", original)
+    resumed = train_run(config, tmp_path / "killed", resume=True, progress=False)
+    assert resumed["resumed_at_episode"] == die_at
+    assert resumed["test"] == whole["test"]
+    assert metrics_without_time(tmp_path / "killed" / "metrics.csv") == metrics_without_time(tmp_path / "whole" / "metrics.csv")

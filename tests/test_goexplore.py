@@ -9,6 +9,8 @@ from igx_lite.maddpg import MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 from igx_lite.rollout import play_episode, random_policy, replay
 from igx_lite.runs import train_run
+from conftest import assert_a_killed_run_resumes_exactly
+
 from igx_lite.train import TrainConfig, Trainer
 
 
@@ -126,21 +128,7 @@ def test_an_igx_run_is_deterministic_grows_archives_and_resumes_exactly_with_the
     text = (tmp_path / "whole" / "metrics.csv").read_text()
     assert text.split("\n")[0].count("archive_size_") == 4 and "detachment_agent_0" in text
 
-    original = Trainer.run_episode
-
-    def dies(self):
-        if self.episode == 4:
-            raise KeyboardInterrupt
-        return original(self)
-
-    monkeypatch.setattr(Trainer, "run_episode", dies)
-    with pytest.raises(KeyboardInterrupt):
-        train_run(SMALL_IGX, tmp_path / "killed", progress=False)
-    monkeypatch.setattr(Trainer, "run_episode", original)
-    resumed = train_run(SMALL_IGX, tmp_path / "killed", resume=True, progress=False)
-    assert resumed["test"] == whole["test"]
-    strip = lambda t: [",".join(r.split(",")[:-1]) for r in t.splitlines()]  # noqa: E731
-    assert strip((tmp_path / "killed" / "metrics.csv").read_text()) == strip(text)
+    assert_a_killed_run_resumes_exactly(SMALL_IGX, tmp_path, monkeypatch)
 
 
 def test_the_archive_survives_a_checkpoint_round_trip():

@@ -9,6 +9,8 @@ from igx_lite.icm import ICM, ICMConfig, NonFiniteError
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.rollout import play_episode, random_policy
 from igx_lite.runs import train_run
+from conftest import assert_a_killed_run_resumes_exactly
+
 from igx_lite.train import TrainConfig, Trainer
 
 OBS_DIMS = (16, 16, 16, 14)
@@ -100,21 +102,7 @@ def test_an_icm_run_logs_intrinsic_rewards_and_resumes_exactly_with_its_module(t
     last = dict(zip(header, rows[-1].split(",")))
     assert float(last["intrinsic_reward_agent_0"]) > 0
 
-    original = Trainer.run_episode
-
-    def dies(self):
-        if self.episode == 4:
-            raise KeyboardInterrupt
-        return original(self)
-
-    monkeypatch.setattr(Trainer, "run_episode", dies)
-    with pytest.raises(KeyboardInterrupt):
-        train_run(SMALL_ICM, tmp_path / "killed", progress=False)
-    monkeypatch.setattr(Trainer, "run_episode", original)
-    resumed = train_run(SMALL_ICM, tmp_path / "killed", resume=True, progress=False)
-    assert resumed["test"] == whole["test"]
-    strip = lambda text: [",".join(r.split(",")[:-1]) for r in text.splitlines()]  # noqa: E731  (drop seconds)
-    assert strip((tmp_path / "killed" / "metrics.csv").read_text()) == strip("\n".join(rows))
+    assert_a_killed_run_resumes_exactly(SMALL_ICM, tmp_path, monkeypatch)
 
 
 def test_the_curiosity_module_changes_what_maddpg_learns():
