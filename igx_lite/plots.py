@@ -33,13 +33,13 @@ def plot_curiosity_maps(maps: dict, scene: Scene, state: GameState, vmax: float 
     return fig
 
 
-def _curve(runs: list[list[dict]], key) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Episodes, mean and std over seeds of a metric (``key``: a column, or a function of a row)."""
+def _curve(runs: list[list[dict]], key) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Episodes, and the mean, min and max over seeds of a metric (``key``: a column, or a function of a row)."""
     get = key if callable(key) else (lambda r: r[key])
     n = min(len(r) for r in runs)
     episodes = np.array([r["episode"] for r in runs[0][:n]])
     values = np.array([[get(row) for row in r[:n]] for r in runs])  # (seeds, rows)
-    return episodes, values.mean(axis=0), values.std(axis=0)
+    return episodes, values.mean(axis=0), values.min(axis=0), values.max(axis=0)
 
 
 def _prey(row):
@@ -55,14 +55,14 @@ def plot_experiment(experiment, runs_by_label: dict):
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for label, runs in runs_by_label.items():
         for ax, key in zip(axes, (_prey, _predator)):
-            x, m, s = _curve(runs, key)
+            x, m, lo, hi = _curve(runs, key)
             line, = ax.plot(x, m, label=f"{label} ({len(runs)} seeds)")
-            ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
     axes[0].set(title="prey", xlabel="training episode", ylabel="greedy evaluation return")
     axes[1].set(title="predator (each)", xlabel="training episode")
     axes[0].set_yscale("symlog", linthresh=10)
     axes[1].legend(fontsize=8)
-    fig.suptitle(f"{experiment.name}: evaluation every 5 episodes, 5 episodes each; band: +/- 1 std over seeds")
+    fig.suptitle(f"{experiment.name}: evaluation every 5 episodes, 5 episodes each; line: mean, band: min-max over seeds")
     fig.tight_layout()
     return fig
 
@@ -79,13 +79,14 @@ def plot_intrinsic(experiment, runs_by_label: dict):
             runs = [[r for r in run if not np.isnan(r[f"intrinsic_reward_{agent}"])] for run in runs_by_label[label]]
             if min(len(r) for r in runs) == 0:
                 continue  # no learning step yet (a smoke run)
-            x, m, s = _curve(runs, f"intrinsic_reward_{agent}")
+            x, m, lo, hi = _curve(runs, f"intrinsic_reward_{agent}")
             line, = ax.plot(x, m, label=agent)
-            ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.15)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
             if np.all(m > 0):
                 ax.set_yscale("log")
         ax.set(title=label, xlabel="training episode")
-    axes[0][0].set_ylabel("mean intrinsic reward per transition")
-    axes[0][-1].legend(fontsize=8)
+    axes[0][0].set_ylabel("mean intrinsic reward per transition (band: min-max over seeds)")
+    if axes[0][-1].get_legend_handles_labels()[0]:
+        axes[0][-1].legend(fontsize=8)
     fig.tight_layout()
     return fig

@@ -31,7 +31,8 @@ def smoke_config(config):
     return dataclasses.replace(
         config, episodes=4, eval_every=2, eval_episodes=1, test_episodes=2, checkpoint_every=2,
         game=dataclasses.replace(config.game, max_steps=min(config.game.max_steps, 10)),
-        maddpg=dataclasses.replace(MADDPGConfig(hidden=8, batch_size=16, warmup=16), update_every=config.maddpg.update_every),
+        # Small networks that still learn a little: a few gradient steps per run at either cadence.
+        maddpg=MADDPGConfig(hidden=8, batch_size=16, warmup=16, update_every=min(config.maddpg.update_every, 4)),
         goexplore=dataclasses.replace(config.goexplore, explore_steps=min(config.goexplore.explore_steps, 5)),
     )
 
@@ -106,10 +107,19 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
     groups = group_results(specs, summaries)
     folder = out / preset
     tables = {n: {"test": format_table(n, groups), "train": format_table(n, groups, "train")} for n in names}
-    record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": list(names), "groups": groups,
+    # Merge with the results of other experiments already in the folder, so that reproducing one
+    # experiment does not drop the others' tables.
+    old = json.loads((folder / "results.json").read_text()) if (folder / "results.json").exists() else {}
+    if old.get("smoke") != smoke or old.get("seeds") != seeds:
+        old = {}
+    experiments = [n for n in EXPERIMENTS if n in names or n in old.get("experiments", [])]
+    record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments,
+                   "groups": {**old.get("groups", {}), **groups},
                    "provenance": provenance(specs[0].command if specs else "reproduce")}
     atomic_write_json(folder / "results.json", record_json)
-    text = "\n\n".join(f"{t['test']}\n\n{t['train']}" for t in tables.values())
+    merged = record_json["groups"]
+    text = "\n\n".join(f"{format_table(n, merged)}\n\n{format_table(n, merged, 'train')}"
+                       for n in record_json["experiments"])
     atomic_write_bytes(folder / "results.md", (text + "\n").encode())
     write_figures(names, specs, folder)
     if record:

@@ -28,6 +28,19 @@ def test_a_smoke_sweep_writes_every_run_table_figure_and_recording_and_skips_fin
     stamp = {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
     reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
     assert stamp == {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
+    # Another experiment later: its tables join the first one's instead of replacing them.
+    reproduce(("exp3",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
+    stored = json.loads((folder / "results.json").read_text())
+    assert stored["experiments"] == ["exp2", "exp3"] and "short_icm" in stored["groups"] and "long_igx10" in stored["groups"]
+    assert "exp2:" in (folder / "results.md").read_text() and "exp3:" in (folder / "results.md").read_text()
+
+
+def test_smoke_runs_still_take_gradient_steps_at_either_cadence(tmp_path):
+    from igx_lite.reproduce import smoke_config
+
+    for preset in ("default", "per-step"):
+        config = smoke_config(group_config("long_icm", 0, preset))
+        assert config.episodes * config.game.max_steps > config.maddpg.warmup + config.maddpg.update_every
 
 
 def test_a_folder_holding_a_run_of_another_configuration_is_not_taken_for_finished(tmp_path):
