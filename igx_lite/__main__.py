@@ -27,6 +27,13 @@ def positive_int(text: str) -> int:
     return value
 
 
+def reproduce_target(text: str) -> str:
+    allowed = ["all", "baseline", *EXPERIMENTS]
+    if text not in allowed:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m igx_lite",
@@ -83,8 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
         "unfinished ones resume), then write tables, figures and recordings under OUT/PRESET/. "
         "'baseline' writes the random-play baselines.",
     )
-    repro.add_argument("what", nargs="*", default=["all"], choices=["all", "baseline", *EXPERIMENTS],
-                       help="experiments to run (default: all = exp1 exp2 exp3 and the baseline)")
+    repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
+                       help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2 or exp3")
     repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
     repro.add_argument("--preset", choices=list(PRESETS), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours)")
@@ -150,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         from igx_lite.reproduce import reproduce
 
         out = args.out or ("runs/smoke" if args.smoke else "data")
-        what = set(args.what)
+        what = set(args.what) or {"all"}
         names = [n for n in EXPERIMENTS if n in what or "all" in what]
         if "baseline" in what or "all" in what:
             reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)

@@ -75,3 +75,13 @@ def test_every_committed_result_matches_the_experiment_definitions_in_the_code()
         assert {"command", "commit", "machine", "date"} <= set(stored["provenance"])
         checked += 1
     assert checked > 0
+
+
+def test_the_reproduce_command_defaults_to_all_and_names_what_is_allowed(capsys):
+    from igx_lite.__main__ import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["reproduce"]).what == [] and parser.parse_args(["reproduce", "exp1", "exp3"]).what == ["exp1", "exp3"]
+    with pytest.raises(SystemExit) as exit_:
+        parser.parse_args(["reproduce", "exp4"])
+    assert exit_.value.code == 2 and "expected one of all, baseline, exp1" in capsys.readouterr().err
