@@ -35,7 +35,6 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +42,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from igx_lite.env import Scene
+from igx_lite.recording_layers import GridLayer, PathLayer, log_layer, log_path
+from igx_lite.recording_layers import rgb8 as _rgb8
 from igx_lite.rollout import EpisodeTrace
 
 TRAIL_FRAMES = 20
@@ -162,60 +163,6 @@ def write_episodes(
         tmp.unlink(missing_ok=True)
         raise
     return path
-
-
-@dataclass(frozen=True)
-class GridLayer:
-    """Values on grid cells, drawn as coloured squares at ``world/<path>`` from ``global_step`` on.
-
-    ``centers`` (N, 2) cell centres in arena units, ``values`` (N,), ``cell`` the cell's side.
-    Colours run from dark (``vmin``, default the smallest value) to bright (``vmax``).
-    """
-
-
-    path: str
-    global_step: int
-    centers: np.ndarray
-    values: np.ndarray
-    cell: float
-    vmin: float | None = None
-    vmax: float | None = None
-
-
-@dataclass(frozen=True)
-class PathLayer:
-    """A path per agent, drawn at ``world/<path>/<agent>`` from ``global_step`` until the next one.
-
-    ``points`` (n, n_agents, 2): e.g. an exploration phase, its own segment of the trajectory.
-    """
-
-    path: str
-    global_step: int
-    points: np.ndarray
-
-
-def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer) -> None:
-    colors = _rgb8(scene.colors[: scene.n_agents])
-    rec.set_time("global_step", sequence=int(layer.global_step))
-    for i, name in enumerate(scene.names[: scene.n_agents]):
-        rec.log(f"world/{layer.path}/{name}", rr.LineStrips2D([layer.points[:, i]], colors=colors[i], radii=TRAIL_LINE))
-    rec.reset_time()
-
-
-def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:
-    """A grid layer, as discs (one per cell) coloured with matplotlib's viridis map."""
-    from matplotlib import colormaps
-
-    values = np.asarray(layer.values, dtype=float)
-    lo = np.nanmin(values) if layer.vmin is None else layer.vmin
-    hi = np.nanmax(values) if layer.vmax is None else layer.vmax
-    scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
-    colors = (colormaps["viridis"](scaled)[:, :3] * 255).astype(np.uint8)
-    rec.set_time("global_step", sequence=int(layer.global_step))
-    rec.log(f"world/{layer.path}",
-            rr.Points2D(layer.centers, radii=layer.cell / 2, colors=colors, draw_order=-10.0),
-            rr.AnyValues(value=values))  # hover a disc to read its value
-    rec.reset_time()
 
 
 def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> None:
@@ -340,11 +287,6 @@ def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
 def _fsync(path: Path) -> None:
     with open(path, "rb") as f:
         os.fsync(f.fileno())
-
-
-def _rgb8(colors: np.ndarray) -> np.ndarray:
-    """Colours as floats in [0, 1] -> uint8 in 0..255, as rerun stores them."""
-    return np.round(np.clip(np.asarray(colors, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
 
 
 # ---------------------------------------------------------------------------
