@@ -104,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from igx_lite.checkpoint import CheckpointError
+    from igx_lite.icm import NonFiniteError
     from igx_lite.runs import RunFolderError, train_run
 
     try:
@@ -118,7 +119,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
-    except (ConfigError, RunFolderError, CheckpointError) as err:
+    except (ConfigError, RunFolderError, CheckpointError, NonFiniteError) as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     test = summary["test"]
     print(
@@ -146,7 +147,10 @@ def main(argv: list[str] | None = None) -> int:
                     print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
                                                                           threads=args.threads)))
         else:
-            radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
+            try:
+                radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
+            except ValueError:
+                parser.error(f"argument --view-radius: expected a number or none, got {args.view_radius!r}")
             record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
                                        workers=args.workers, view_radius=radius, method=args.method[0])
             print(bench.format_learn_result(record))
@@ -156,13 +160,19 @@ def main(argv: list[str] | None = None) -> int:
         from igx_lite.experiments import reproduce_baselines
         from igx_lite.reproduce import reproduce
 
+        from igx_lite.checkpoint import CheckpointError
+        from igx_lite.runs import RunFolderError
+
         out = args.out or ("runs/smoke" if args.smoke else "data")
         what = set(args.what) or {"all"}
         names = [n for n in EXPERIMENTS if n in what or "all" in what]
-        if "baseline" in what or "all" in what:
-            reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
-        if names:
-            reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+        try:
+            if "baseline" in what or "all" in what:
+                reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
+            if names:
+                reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+        except (ConfigError, RunFolderError, CheckpointError) as err:
+            parser.exit(2, f"{parser.prog}: error: {err}\n")
     return 0
 
 

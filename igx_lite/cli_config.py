@@ -26,7 +26,7 @@ def field_docs(cls: type) -> dict[str, str]:
 
 
 def _parse_value(kind):
-    def parse(text: str):
+    def parse(text: str):  # argparse names a failed conversion by this function's __name__
         if kind is bool:
             if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
                 raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
@@ -35,6 +35,7 @@ def _parse_value(kind):
             return None if text.lower() == "none" else float(text)
         return kind(text)
 
+    parse.__name__ = {"optional_float": "number or 'none'", bool: "true/false"}.get(kind, getattr(kind, "__name__", "value"))
     return parse
 
 

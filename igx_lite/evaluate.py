@@ -38,7 +38,7 @@ def role_stats(returns: np.ndarray, n_predators: int) -> dict:
         "contacts_per_episode": float((predator / CATCH_REWARD).mean()),
         "episodes_with_a_catch": float((predator > 0).mean()),
         "prey_boundary_penalty": float((-returns[:, n_predators:].sum(axis=1) - predator).mean()),
-        "prey_return": float(returns[:, n_predators:].sum(axis=1).mean()),
+        "prey_return": float(returns[:, n_predators:].mean(axis=1).mean()),  # mean over prey, as elsewhere
         "predator_return": float(predator.mean()),
     }
 

@@ -101,9 +101,9 @@ def summarize_returns(returns: np.ndarray, n_predators: int) -> dict:
     contact plus the penalty.
     """
     n = len(returns)
-    predator, prey = returns[:, 0], returns[:, n_predators:].sum(axis=1)
+    predator, prey = returns[:, 0], returns[:, n_predators:].mean(axis=1)  # prey: the mean over prey
     contacts = predator / CATCH_REWARD
-    penalty = -prey - predator
+    penalty = -returns[:, n_predators:].sum(axis=1) - predator  # every prey's penalty, together
 
     def stats(x: np.ndarray) -> dict:
         sem = x.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")

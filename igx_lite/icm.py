@@ -20,6 +20,7 @@ nothing is shared between agents.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,9 @@ class ICMConfig:
             raise ConfigError(f"hidden = {self.hidden!r} is not allowed: expected an integer >= 1")
         if not 0 <= self.beta <= 1:
             raise ConfigError(f"beta = {self.beta!r} is not allowed: expected 0 <= beta <= 1")
+        for name in ("beta", "eta", "lr", "grad_clip"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a finite number")
         for name in ("eta", "lr", "grad_clip"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")

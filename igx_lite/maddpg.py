@@ -73,6 +73,9 @@ class MADDPGConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} = {value!r} is not allowed: expected an integer >= 1")
+        for name in ("lr_actor", "lr_critic", "grad_clip", "actor_logit_reg", "gamma", "tau"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a finite number")
         for name in ("lr_actor", "lr_critic", "grad_clip"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")
@@ -114,6 +117,12 @@ class StackedMLP(nn.Module):
             if k < len(self.layers) - 1:
                 x = torch.relu(x)
         return x
+
+    def __getstate__(self):
+        # The numpy views share memory with this module's parameters only; a copy rebuilds its own.
+        state = self.__dict__.copy()
+        state.pop("_views", None)
+        return state
 
     def numpy_forward(self, x: np.ndarray) -> np.ndarray:
         """The same function on one input row per network, in numpy: (n, fan_in) -> (n, out).

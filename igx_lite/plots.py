@@ -51,7 +51,7 @@ def _predator(row):
 
 
 def plot_experiment(experiment, runs_by_label: dict):
-    """Evaluation returns of the prey and of a predator over training, mean +/- std over seeds."""
+    """Evaluation returns of the prey and of a predator over training: mean, and min-max over seeds."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for label, runs in runs_by_label.items():
         for ax, key in zip(axes, (_prey, _predator)):
@@ -62,7 +62,7 @@ def plot_experiment(experiment, runs_by_label: dict):
     axes[1].set(title="predator (each)", xlabel="training episode")
     axes[0].set_yscale("symlog", linthresh=10)
     axes[1].legend(fontsize=8)
-    fig.suptitle(f"{experiment.name}: evaluation every 5 episodes, 5 episodes each; line: mean, band: min-max over seeds")
+    fig.suptitle(f"{experiment.name}: greedy evaluations during training; line: mean, band: min-max over seeds")
     fig.tight_layout()
     return fig
 

@@ -21,6 +21,7 @@ from igx_lite.experiments import EXPERIMENTS, group_config, groups_of
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.runner import RunSpec, run_all
+from igx_lite.runs import RunFolderError
 
 RECORDED_EPISODES = 2
 """Test episodes recorded per run group (seed 0's trained policy)."""
@@ -110,8 +111,11 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
     # Merge with the results of other experiments already in the folder, so that reproducing one
     # experiment does not drop the others' tables.
     old = json.loads((folder / "results.json").read_text()) if (folder / "results.json").exists() else {}
-    if old.get("smoke") != smoke or old.get("seeds") != seeds:
-        old = {}
+    if old and (old.get("smoke") != smoke or old.get("seeds") != seeds):
+        raise RunFolderError(
+            f"{folder} holds results of {old.get('seeds')} seeds{' (smoke)' if old.get('smoke') else ''}; "
+            f"this call asks for {seeds}{' (smoke)' if smoke else ''}: use the same --seeds, or another --out"
+        )
     experiments = [n for n in EXPERIMENTS if n in names or n in old.get("experiments", [])]
     record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments,
                    "groups": {**old.get("groups", {}), **groups},

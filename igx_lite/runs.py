@@ -43,8 +43,12 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
     """Train (or resume) one run into ``out``; returns the summary."""
     out = Path(out)
     checkpoint = out / CHECKPOINT
-    if (out / SUMMARY).exists() and not resume:
-        raise RunFolderError(f"{out} already holds a finished run ({SUMMARY}); choose another --out")
+    if (out / SUMMARY).exists():
+        if not resume:
+            raise RunFolderError(f"{out} already holds a finished run ({SUMMARY}); choose another --out")
+        return json.loads((out / SUMMARY).read_text())  # finished: nothing to resume, nothing to rewrite
+    if resume and not checkpoint.exists():
+        raise RunFolderError(f"nothing to resume in {out}: it holds no {CHECKPOINT}")
     if checkpoint.exists() and not resume:
         raise RunFolderError(f"{out} holds an unfinished run ({CHECKPOINT}); pass --resume to continue it")
     out.mkdir(parents=True, exist_ok=True)
@@ -56,6 +60,7 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         write_metrics(out / METRICS, t.metrics)
 
     trainer.train(on_checkpoint=save, progress=progress)
+    write_metrics(out / METRICS, trainer.metrics)  # also when a kill fell between checkpoint and metrics
     model = {"config": config.to_dict(), "learner": trainer.learner.state_dict()}
     if trainer.curiosity is not None:
         model["curiosity"] = trainer.curiosity.state_dict()

@@ -122,6 +122,12 @@ class Trainer:
                          if config.method == "igx" else None)
         per_episode = config.game.max_steps + (config.goexplore.explore_steps if self.explorer else 0)
         capacity = min(config.maddpg.buffer_size, config.episodes * per_episode)
+        if capacity < config.maddpg.warmup:
+            raise ConfigError(
+                f"warmup = {config.maddpg.warmup} is not allowed here: the buffer holds at most {capacity} "
+                f"transitions (episodes x steps, or buffer_size), so learning would never start; "
+                "train more episodes or lower warmup"
+            )
         self.buffer = ReplayBuffer(capacity, A, D)
         self.act_rng = np.random.default_rng([config.seed, 1])  # exploration (policy sampling)
         self.sample_rng = np.random.default_rng([config.seed, 2])  # replay batches
@@ -250,6 +256,9 @@ class Trainer:
                          "explore_steps": self.explore_steps,
                          "train_seconds": self.train_seconds},
             "metrics": self.metrics,
+            # The interval since the last evaluation (empty when saved at an evaluation, as train() does).
+            "pending": {"returns": [torch.from_numpy(np.asarray(r)) for r in self._returns],
+                        "losses": [{k: torch.from_numpy(np.asarray(v)) for k, v in s.items()} for s in self._losses]},
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -268,7 +277,9 @@ class Trainer:
         self.explore_steps = c.get("explore_steps", 0)
         self.train_seconds = c["train_seconds"]
         self.metrics = list(state["metrics"])
-        self._returns, self._losses = [], []  # empty right after an evaluation, when checkpoints fall
+        pending = state.get("pending", {"returns": [], "losses": []})
+        self._returns = [r.numpy() for r in pending["returns"]]  # tensors keep the dtypes exactly
+        self._losses = [{k: v.numpy() for k, v in s.items()} for s in pending["losses"]]
 
     def save(self, path: str | Path) -> Path:
         return save_checkpoint(path, self.state_dict())
@@ -298,7 +309,7 @@ class Trainer:
                 if self.episode % cfg.eval_every == 0 or self.episode == cfg.episodes:
                     self.metrics.append(self.evaluation_row())
                 self.train_seconds += time.perf_counter() - start
-                if self.metrics:
+                if self.metrics and self.metrics[-1]["episode"] == self.episode:  # the row just written
                     self.metrics[-1]["seconds"] = round(self.train_seconds, 3)
                 if on_checkpoint and (self.episode % cfg.checkpoint_every == 0 or self.episode == cfg.episodes):
                     on_checkpoint(self)

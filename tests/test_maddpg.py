@@ -183,3 +183,21 @@ def test_greedy_acting_is_deterministic_and_sampling_follows_the_rng():
 def test_bad_hyperparameters_raise_a_clear_error(field, value):
     with pytest.raises(ConfigError, match=field):
         MADDPGConfig(**{field: value})
+
+
+def test_a_copied_learner_acts_with_its_own_weights():
+    m = small_learner()
+    obs = np.random.default_rng(0).normal(size=(3, 4)).astype(np.float32)
+    m.act(obs)  # builds the numpy views
+    twin = copy.deepcopy(m)
+    with torch.no_grad():
+        for p in twin.actors.parameters():
+            p.mul_(-3.0)
+    logits = twin.actors(torch.from_numpy(obs).unsqueeze(1)).squeeze(1).detach().numpy()
+    np.testing.assert_array_equal(twin.act(obs), logits.argmax(1))
+
+
+def test_non_finite_hyperparameters_are_refused():
+    for field in ("actor_logit_reg", "lr_actor"):
+        with pytest.raises(ConfigError, match="finite"):
+            MADDPGConfig(**{field: float("nan")})

@@ -85,3 +85,9 @@ def test_the_reproduce_command_defaults_to_all_and_names_what_is_allowed(capsys)
     with pytest.raises(SystemExit) as exit_:
         parser.parse_args(["reproduce", "exp4"])
     assert exit_.value.code == 2 and "expected one of all, baseline, exp1" in capsys.readouterr().err
+
+
+def test_reproducing_with_other_seeds_into_a_results_folder_is_refused(tmp_path):
+    reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
+    with pytest.raises(RunFolderError, match="use the same --seeds"):
+        reproduce(("exp2",), seeds=1, out=tmp_path, smoke=True, workers=1, progress=False, record=False)

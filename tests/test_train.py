@@ -163,3 +163,38 @@ def test_the_command_line_refuses_to_overwrite_a_finished_run(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["train", "--episodes", "4", "--out", str(tmp_path / "r"), "--quiet"])
     assert exit_.value.code == 2 and "already holds" in capsys.readouterr().err
+
+
+def test_a_run_that_could_never_start_learning_is_refused():
+    with pytest.raises(ConfigError, match="learning would never start"):
+        Trainer(SMALL.with_(episodes=1))  # 20 transitions < warmup 40
+
+
+def test_resuming_a_finished_run_returns_its_summary_untouched_and_an_empty_folder_has_nothing_to_resume(tmp_path):
+    first = train_run(SMALL, tmp_path / "r", progress=False)
+    before = (tmp_path / "r" / "summary.json").read_text()
+    assert train_run(SMALL, tmp_path / "r", resume=True, progress=False) == first
+    assert (tmp_path / "r" / "summary.json").read_text() == before
+    with pytest.raises(RunFolderError, match="nothing to resume"):
+        train_run(SMALL, tmp_path / "empty", resume=True, progress=False)
+
+
+def test_a_checkpoint_saved_between_evaluations_resumes_exactly(tmp_path):
+    whole = Trainer(SMALL)
+    whole.train(progress=False)
+    part = Trainer(SMALL)
+    part.train(progress=False, on_episode=lambda t: t.save(tmp_path / "mid.pt") if t.episode == 3 else None)
+    resumed = Trainer.resume(SMALL, tmp_path / "mid.pt")
+    assert resumed.episode == 3 and len(resumed._returns) == 1
+    resumed.train(progress=False)
+    assert without_time(resumed.metrics) == without_time(whole.metrics)
+
+
+def test_result_files_are_readable_by_everyone(tmp_path):
+    import os
+    import stat
+
+    from igx_lite.files import atomic_write_json
+
+    path = atomic_write_json(tmp_path / "x.json", {"a": 1})
+    assert stat.S_IMODE(os.stat(path).st_mode) & 0o044 == 0o044
