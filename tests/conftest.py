@@ -58,3 +58,14 @@ def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: i
     assert resumed["resumed_at_episode"] == die_at
     assert resumed["test"] == whole["test"]
     assert metrics_without_time(tmp_path / "killed" / "metrics.csv") == metrics_without_time(tmp_path / "whole" / "metrics.csv")
+
+
+def small_run(method: str = "maddpg", seed: int = 0, **changes):
+    """A training run small enough for tests: 6 episodes of 20 steps, an update every 5 steps."""
+    from igx_lite.env import GameConfig
+    from igx_lite.maddpg import MADDPGConfig
+    from igx_lite.train import TrainConfig
+
+    maddpg = MADDPGConfig(**{"hidden": 16, "batch_size": 32, "warmup": 40, "update_every": 5, **changes.pop("maddpg", {})})
+    return TrainConfig(method=method, episodes=6, seed=seed, game=GameConfig(max_steps=20), eval_every=2,
+                       eval_episodes=2, test_episodes=3, checkpoint_every=2, maddpg=maddpg, **changes)

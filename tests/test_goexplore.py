@@ -9,7 +9,7 @@ from igx_lite.maddpg import MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 from igx_lite.rollout import play_episode, random_policy, replay
 from igx_lite.runs import train_run
-from conftest import assert_a_killed_run_resumes_exactly
+from conftest import assert_a_killed_run_resumes_exactly, small_run
 
 from igx_lite.train import TrainConfig, Trainer
 
@@ -114,11 +114,7 @@ def test_bad_exploration_settings_raise_a_clear_error(field, value):
         GoExploreConfig(**{field: value})
 
 
-SMALL_IGX = TrainConfig(
-    method="igx", episodes=6, seed=1, game=GameConfig(max_steps=20), eval_every=2, eval_episodes=2, test_episodes=3,
-    checkpoint_every=2, maddpg=MADDPGConfig(hidden=16, batch_size=32, warmup=40, update_every=5),
-    goexplore=GoExploreConfig(explore_steps=10),
-)
+SMALL_IGX = small_run("igx", seed=1, goexplore=GoExploreConfig(explore_steps=10))
 
 
 def test_an_igx_run_is_deterministic_grows_archives_and_resumes_exactly_with_them(tmp_path, monkeypatch):

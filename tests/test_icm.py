@@ -9,7 +9,7 @@ from igx_lite.icm import ICM, ICMConfig, NonFiniteError
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.rollout import play_episode, random_policy
 from igx_lite.runs import train_run
-from conftest import assert_a_killed_run_resumes_exactly
+from conftest import assert_a_killed_run_resumes_exactly, small_run
 
 from igx_lite.train import TrainConfig, Trainer
 
@@ -87,10 +87,7 @@ def test_bad_curiosity_settings_raise_a_clear_error(field, value):
         ICMConfig(**{field: value})
 
 
-SMALL_ICM = TrainConfig(
-    method="icm", episodes=6, seed=2, game=GameConfig(max_steps=20), eval_every=2, eval_episodes=2, test_episodes=3,
-    checkpoint_every=2, maddpg=MADDPGConfig(hidden=16, batch_size=32, warmup=40, update_every=5),
-)
+SMALL_ICM = small_run("icm", seed=2)
 
 
 def test_an_icm_run_logs_intrinsic_rewards_and_resumes_exactly_with_its_module(tmp_path, monkeypatch):

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import small_run
 
 from igx_lite.checkpoint import CheckpointError
 from igx_lite.env import ConfigError, GameConfig
@@ -15,10 +16,7 @@ from igx_lite.replay import ReplayBuffer
 from igx_lite.runs import RunFolderError, train_run
 from igx_lite.train import TrainConfig, Trainer
 
-SMALL = TrainConfig(
-    episodes=6, seed=3, game=GameConfig(max_steps=20), eval_every=2, eval_episodes=2, test_episodes=3,
-    checkpoint_every=2, maddpg=MADDPGConfig(hidden=16, batch_size=32, warmup=40, update_every=5, target_update_every=2),
-)
+SMALL = small_run("maddpg", seed=3, maddpg={"target_update_every": 2})
 
 
 def without_time(rows):
