@@ -91,27 +91,46 @@ class ICM:
         self.inverse_model = StackedMLP(A, [2 * h, h, n_actions], generator)
         self.params = [*self.encoder.parameters(), *self.forward_model.parameters(),
                            *self.inverse_model.parameters()]
-        self.optim = torch.optim.Adam(self.params, lr=config.lr)
+        self.optim = torch.optim.Adam(self.params, lr=config.lr, fused=True)  # fused: one kernel per tensor
+        self._row_offset = (torch.arange(A) * n_actions).unsqueeze(1)  # agent i's rows of the flattened action rows
         # 1 on each agent's real observation entries, 0 on the padding: (A, 1, D).
         self.mask = torch.tensor([[c < d for c in range(D)] for d in obs_dims], dtype=torch.float32).unsqueeze(1)
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """phi(o): (A, B, D) -> (A, B, hidden)."""
-        return torch.relu(self.encoder(obs))
+        return torch.relu_(self.encoder(obs))  # in place: the encoder's output is a fresh tensor
+
+    def predict_next(self, phi: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """f(phi(o_t), a_t) = ``forward_model([phi, one_hot(a)])``: (A, B, hidden), (A, B) -> (A, B, out).
+
+        The first layer without building the concatenation: ``[phi, one_hot(a)] @ W`` is
+        ``phi @ W[:hidden] + W[hidden + a]``, since a one-hot vector times a matrix picks a row.
+        """
+        w, b = self.forward_model.layers[0]
+        h = phi.shape[2]
+        rows = (w[:, h:] + b).flatten(0, 1)[actions + self._row_offset]  # (A, B, hidden): W[h + a] + b
+        return self.forward_model.after_first(rows.baddbmm_(phi, w[:, :h]))  # in place: rows += phi @ W[:h]
+
+    def predict_action(self, phi: torch.Tensor, phi_next: torch.Tensor) -> torch.Tensor:
+        """g(phi(o_t), phi(o_{t+1})) = ``inverse_model([phi, phi_next])``: logits (A, B, n_actions).
+
+        The first layer without building the concatenation: ``[phi, phi'] @ W = phi @ W[:h] + phi' @ W[h:]``.
+        """
+        w, b = self.inverse_model.layers[0]
+        h = phi.shape[2]
+        return self.inverse_model.after_first(torch.baddbmm(b, phi, w[:, :h]).baddbmm_(phi_next, w[:, h:]))
 
     def _errors(self, obs, actions, next_obs):
         """Per-transition forward errors 1/2 ||x' - x||^2 (A, B) and inverse logits (A, B, n)."""
         o, o_next = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (A, B, D)
-        a = nn.functional.one_hot(actions.T, self.n_actions).float()  # (A, B, n)
-        phi, phi_next = self.encode(o), self.encode(o_next)
-        predicted = self.forward_model(torch.cat([phi, a], dim=2))
+        phi, phi_next = self.encode(o), self.encode(o_next)  # (A, B, hidden) each
+        predicted = self.predict_next(phi, actions.T)
         if self.config.target == "observation":
             error = (predicted - o_next) * self.mask  # the padding is not predicted
         else:
             error = predicted - phi_next
         forward_error = 0.5 * error.pow(2).sum(dim=2)  # (A, B)
-        inverse_logits = self.inverse_model(torch.cat([phi, phi_next], dim=2))
-        return forward_error, inverse_logits
+        return forward_error, self.predict_action(phi, phi_next)
 
     def _reward(self, forward_error: torch.Tensor) -> torch.Tensor:
         """(A, B) forward errors -> (B, A) intrinsic rewards, checked."""
@@ -139,8 +158,10 @@ class ICM:
         forward_error, logits = self._errors(obs, actions, next_obs)
         reward = self._reward(forward_error)
         forward_loss = forward_error.mean(dim=1)  # (A,)
-        inverse_loss = nn.functional.cross_entropy(logits.flatten(0, 1), actions.T.flatten(), reduction="none")
-        inverse_loss = inverse_loss.view(self.n_agents, -1).mean(dim=1)  # (A,)
+        # Cross-entropy by hand (torch's is twice as slow over 5 classes): -log softmax(logits)[a].
+        log_probs = logits - logits.logsumexp(dim=2, keepdim=True)  # (A, B, n)
+        picked = log_probs.gather(2, actions.T.unsqueeze(2)).squeeze(2)  # (A, B): log p(a_t)
+        inverse_loss = -picked.mean(dim=1)  # (A,)
         loss = (1 - self.config.beta) * inverse_loss + self.config.beta * forward_loss
         if not torch.isfinite(loss).all():
             raise NonFiniteError("the curiosity module's loss is not finite; lower ICMConfig.lr")
@@ -148,7 +169,8 @@ class ICM:
         loss.sum().backward()
         clip_grad_norm_per_agent(self.params, self.config.grad_clip)
         self.optim.step()
-        accuracy = (logits.argmax(dim=2) == actions.T).float().mean(dim=1)
+        with torch.no_grad():  # the action taken has the largest logit (faster than argmax over 5)
+            accuracy = (picked >= log_probs.amax(dim=2)).float().mean(dim=1)
         return reward, {
             "icm_forward_loss": forward_loss.detach().numpy(),
             "icm_inverse_loss": inverse_loss.detach().numpy(),

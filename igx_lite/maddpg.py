@@ -112,10 +112,16 @@ class StackedMLP(nn.Module):
         self.layers = tuple(zip(self.weights, self.biases))  # plain tuple: fast to iterate
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for k, (w, b) in enumerate(self.layers):
-            x = torch.baddbmm(b, x, w)  # b + x @ w, for every agent at once
-            if k < len(self.layers) - 1:
-                x = torch.relu(x)
+        w, b = self.layers[0]
+        return self.after_first(torch.baddbmm(b, x, w))  # b + x @ w, for every agent at once
+
+    def after_first(self, x: torch.Tensor) -> torch.Tensor:
+        """The rest of the network, from the first layer's output ``x`` (before its ReLU).
+
+        For callers that compute the first layer their own way (``igx_lite.icm``).
+        """
+        for w, b in self.layers[1:]:
+            x = torch.baddbmm(b, torch.relu_(x), w)  # in place: x is this network's own intermediate
         return x
 
     def __getstate__(self):

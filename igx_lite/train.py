@@ -185,10 +185,10 @@ class Trainer:
                 snapshots.append(self.game.snapshot())
         positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
         self.coverage.add_episode(positions, self.episode)
-        if keep:
-            self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
-        elif self.explorer is not None:  # at least the reset state, where Go-Explore's archive starts
+        if self.explorer is not None:  # the reset state, where Go-Explore's archive starts
             self.explorer.add_start(seed, positions[0], self.episode)
+        if keep:  # and every later frame of the episode
+            self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).

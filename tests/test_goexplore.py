@@ -152,3 +152,12 @@ def test_without_episode_cells_the_archive_still_starts_from_the_reset_states_an
         t.episode += 1
     assert t.explore_steps == 30
     assert all(len(a) > 1 for a in t.explorer.archives)
+
+
+def test_a_training_episode_archives_its_reset_state_reached_by_no_action():
+    t = Trainer(SMALL_IGX)
+    t.run_episode()
+    start = cells_of(t.last_episode["positions"][:1, : t.game.n_agents], SMALL_IGX.goexplore.cell_size)[0]
+    for i, archive in enumerate(t.explorer.archives):
+        entry = archive.entries[tuple(start[i].tolist())]
+        assert entry.length == 0 and entry.actions.shape == (0, t.game.n_agents) and entry.seed == t.last_episode["seed"]

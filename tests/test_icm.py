@@ -43,6 +43,34 @@ def test_training_on_one_repeated_transition_makes_its_intrinsic_reward_fall(tar
     assert torch.all(after < 0.1 * before), f"{before} -> {after}"
 
 
+@pytest.mark.parametrize("target", ["observation", "encoding"])
+def test_the_split_first_layers_and_the_loss_are_the_modules_written_plainly(target):
+    """predict_next / predict_action skip building [phi, one_hot(a)] and [phi, phi']; step's loss
+    is a hand-written cross-entropy. Each must equal the plain formula, gradients included."""
+    icm = ICM(OBS_DIMS, N_ACTIONS, ICMConfig(target=target), seed=0)
+    obs, actions, next_obs = (x[:256] for x in game_transitions(3))
+    phi, phi_next = icm.encode(obs.transpose(0, 1)), icm.encode(next_obs.transpose(0, 1))
+    onehot = torch.nn.functional.one_hot(actions.T, N_ACTIONS).float()
+    pairs = [
+        (icm.predict_next(phi, actions.T), icm.forward_model(torch.cat([phi, onehot], dim=2))),
+        (icm.predict_action(phi, phi_next), icm.inverse_model(torch.cat([phi, phi_next], dim=2))),
+    ]
+    for fast, plain in pairs:
+        torch.testing.assert_close(fast, plain, rtol=1e-5, atol=1e-6)
+        grads = [torch.autograd.grad(y.pow(2).sum(), icm.params, allow_unused=True, retain_graph=True) for y in (fast, plain)]
+        for g_fast, g_plain in zip(*grads):
+            if g_plain is not None:
+                torch.testing.assert_close(g_fast, g_plain, rtol=1e-4, atol=1e-5)
+
+    logits = icm.predict_action(phi, phi_next)
+    expected = torch.nn.functional.cross_entropy(logits.flatten(0, 1), actions.T.flatten(), reduction="none")
+    expected = expected.view(4, -1).mean(dim=1).detach().numpy()
+    _, stats = icm.step(obs, actions, next_obs)
+    np.testing.assert_allclose(stats["icm_inverse_loss"], expected, rtol=1e-5)
+    accuracy = (logits.argmax(dim=2) == actions.T).float().mean(dim=1).numpy()
+    np.testing.assert_allclose(stats["icm_inverse_accuracy"], accuracy)
+
+
 def test_the_inverse_model_learns_the_game_above_chance():
     icm = ICM(OBS_DIMS, N_ACTIONS, ICMConfig(), seed=0)
     obs, actions, next_obs = game_transitions(episodes=20)
