@@ -20,7 +20,6 @@ game there, and how often the cell was seen and chosen.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch import nn
 
 from igx_lite.env import ConfigError
 from igx_lite.maddpg import StackedMLP, clip_grad_norm_per_agent

@@ -6,12 +6,11 @@ import torch
 
 from igx_lite.env import N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.icm import ICM, ICMConfig, NonFiniteError
-from igx_lite.maddpg import MADDPGConfig
-from igx_lite.rollout import play_episode, random_policy
+from igx_lite.rollout import random_policy
 from igx_lite.runs import train_run
 from conftest import assert_a_killed_run_resumes_exactly, small_run
 
-from igx_lite.train import TrainConfig, Trainer
+from igx_lite.train import Trainer
 
 OBS_DIMS = (16, 16, 16, 14)
 

@@ -10,7 +10,7 @@ import pytest
 from conftest import small_run
 
 from igx_lite.checkpoint import CheckpointError
-from igx_lite.env import ConfigError, GameConfig
+from igx_lite.env import ConfigError
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 from igx_lite.runs import RunFolderError, train_run
