@@ -28,6 +28,7 @@ lab: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m igx_lite reproduce
+	$(BIN)/python -m igx_lite reproduce exp1 --preset live
 
 bench: $(STAMP)
 	$(BIN)/python -m igx_lite bench env

@@ -8,11 +8,11 @@ import sys
 
 from igx_lite.cli_config import add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
-from igx_lite.experiments import EXPERIMENTS
+from igx_lite.experiments import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
-from igx_lite.train import METHODS, TrainConfig
+from igx_lite.train import METHODS, TEST_ACTIONS, TrainConfig
 
 TRAIN_DOCS = field_docs(TrainConfig)
 
@@ -70,14 +70,20 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--episodes", type=positive_int, default=500, help="training episodes (default: %(default)s, the paper's)")
     train.add_argument("--seed", type=int, default=0, help="run seed, 0..999 (default: %(default)s)")
     train.add_argument("--out", required=True, metavar="DIR", help="run folder to write (must be new, or --resume)")
-    train.add_argument("--preset", default="default", choices=list(PRESETS),
-                       help="MADDPG preset: default = one update per 100 steps (the paper's text, Lowe et al.); "
-                       "per-step = one update per step (the paper's timing) (default: %(default)s)")
+    train.add_argument("--preset", default="default", choices=list(REGIMES),
+                       help="default = one update per 100 steps (the paper's text, Lowe et al.); "
+                       "per-step = one update per step (the paper's timing); live, per-step-live = the same with "
+                       "curiosity and exploration phases that reach the game (igx_lite.experiments.LIVE_ICM, "
+                       "LIVE_GOEXPLORE); options below override the preset (default: %(default)s)")
     train.add_argument("--resume", action="store_true", help="continue the unfinished run in --out from its checkpoint")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     for name in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads"):
         default = TrainConfig.__dataclass_fields__[name].default
         train.add_argument("--" + name.replace("_", "-"), type=positive_int, default=default, help=TRAIN_DOCS[name] + " (default: %(default)s)")
+    train.add_argument("--test-view-radius", default="train", metavar="RADIUS",
+                       help=TRAIN_DOCS["test_view_radius"] + " (default: %(default)s)")
+    train.add_argument("--test-actions", default="greedy", choices=list(TEST_ACTIONS),
+                       help=TRAIN_DOCS["test_actions"] + " (default: %(default)s)")
     add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
     add_config_options(train, MADDPGConfig, "MADDPG (override the preset)")
     add_config_options(train, ICMConfig, "the curiosity module (methods icm, igx)", rename={"hidden": "icm_hidden", "lr": "icm_lr", "grad_clip": "icm_grad_clip"})
@@ -93,8 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
                        help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2 or exp3")
     repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
-    repro.add_argument("--preset", choices=list(PRESETS), default="default",
-                       help="default: one update per 100 steps (minutes); per-step: one per step (hours)")
+    repro.add_argument("--preset", choices=list(REGIMES), default="default",
+                       help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
+                       "live, per-step-live: the same with live curiosity and exploration")
     repro.add_argument("--workers", type=positive_int, default=2, help="parallel runs (default: 2, one per core)")
     repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
@@ -108,14 +115,23 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     from igx_lite.runs import RunFolderError, train_run
 
     try:
+        maddpg, icm, goexplore = regime_configs(args.preset)
+        radius = args.test_view_radius
+        if radius.lower() not in ("train", "none"):
+            try:
+                radius = float(radius)
+            except ValueError:
+                parser.error(f"argument --test-view-radius: expected train, none or a number, got {radius!r}")
         config = TrainConfig(
             method=args.method,
             episodes=args.episodes,
             seed=args.seed,
             game=GameConfig(**config_overrides(args, GameConfig)),
-            maddpg=dataclasses.replace(PRESETS[args.preset], **config_overrides(args, MADDPGConfig)),
-            icm=ICMConfig(**config_overrides(args, ICMConfig)),
-            goexplore=GoExploreConfig(**config_overrides(args, GoExploreConfig)),
+            maddpg=dataclasses.replace(maddpg, **config_overrides(args, MADDPGConfig)),
+            icm=dataclasses.replace(icm, **config_overrides(args, ICMConfig)),
+            goexplore=dataclasses.replace(goexplore, **config_overrides(args, GoExploreConfig)),
+            test_view_radius=radius,
+            test_actions=args.test_actions,
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)

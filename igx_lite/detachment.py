@@ -20,10 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from igx_lite.goexplore import cells_of
-
-ARENA = 1.0
-"""Only positions with |x|, |y| < ARENA count (the arena the prey is punished for leaving)."""
+from igx_lite.goexplore import ARENA, cells_of  # only positions with |x|, |y| < ARENA count
 WINDOW = 10
 """Evaluation intervals that count as recent (with eval_every = 5: the last 50 training episodes)."""
 

@@ -19,12 +19,13 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from igx_lite.env import CATCH_REWARD, GameConfig
+from igx_lite.env import CATCH_REWARD, ConfigError, GameConfig
 from igx_lite.files import atomic_write_json, provenance
 from igx_lite.goexplore import GoExploreConfig
-from igx_lite.maddpg import PRESETS
+from igx_lite.icm import ICMConfig
+from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.rollout import random_play
 from igx_lite.train import TrainConfig
 
@@ -34,16 +35,60 @@ TEST_EPISODES = 100
 """Test episodes after training (paper: 100, each as long as the training episodes)."""
 
 
+LIVE_ETA = 0.3
+"""eta of the live preset, with normalised curiosity: chosen on pilot seeds 900 and 901 (never test
+seeds) so that the predators' intrinsic / extrinsic ratio over a run lands in LIVE_RATIO_BAND."""
+LIVE_RATIO_BAND = (0.1, 1.0)
+"""Curiosity that matters without drowning the game: a predator's mean intrinsic reward between a tenth
+of and once its mean |extrinsic| reward, over the run (the predators hold the sparse reward)."""
+LIVE_ICM = {"normalise": True, "eta": LIVE_ETA}
+"""Curiosity made loud enough to steer (notebook 02): normalised by a running std, scaled by LIVE_ETA."""
+LIVE_GOEXPLORE = {"arena_only": True, "repeat_prob": 0.0, "explore_policy": "driver_random"}
+"""Exploration phases that stay in the game (notebook 03): cells and phases inside the arena, no action
+repeats (a random walk, not a straight flight off the plane), the driver random, the others their policies."""
+
+REGIMES = {
+    "default": ("default", False),
+    "per-step": ("per-step", False),
+    "live": ("default", True),
+    "per-step-live": ("per-step", True),
+}
+"""Regime -> (MADDPG preset, live exploration?). ``default``/``per-step``: the paper's protocol at
+Lowe's cadence or one update per step; ``live``/``per-step-live``: the same with LIVE_ICM and
+LIVE_GOEXPLORE. What ``--preset`` of ``train`` and ``reproduce`` names."""
+
+
+def regime_configs(regime: str) -> tuple[MADDPGConfig, ICMConfig, GoExploreConfig]:
+    """The MADDPG, curiosity and exploration configs of a regime (before per-group changes)."""
+    if regime not in REGIMES:
+        raise ConfigError(f"preset = {regime!r} is not allowed: expected one of {', '.join(REGIMES)}")
+    preset, live = REGIMES[regime]
+    return (PRESETS[preset], ICMConfig(**LIVE_ICM) if live else ICMConfig(),
+            GoExploreConfig(**LIVE_GOEXPLORE) if live else GoExploreConfig())
+
+
 def group_config(group: str, seed: int, preset: str = "default", episodes: int = EPISODES) -> TrainConfig:
-    """The training run of ``group`` (e.g. "long_igx50": 100-step episodes, I-Go-Explore, 50 exploration steps)."""
+    """The training run of ``group`` (e.g. "long_igx50": 100-step episodes, I-Go-Explore, 50 exploration steps)
+    in regime ``preset`` (see REGIMES)."""
     length, method = group.split("_", 1)
     steps = {"long": 100, "short": 20}[length]
     explore = 50
     if method.startswith("igx"):
         explore, method = int(method[3:]), "igx"
+    maddpg, icm, goexplore = regime_configs(preset)
+    if method == "maddpg":  # nothing live in it: the very run of the paper's regime (see group_regime)
+        icm, goexplore = ICMConfig(), GoExploreConfig()
     return TrainConfig(method=method, episodes=episodes, seed=seed, game=GameConfig(max_steps=steps),
-                       maddpg=PRESETS[preset], goexplore=GoExploreConfig(explore_steps=explore),
+                       maddpg=maddpg, icm=icm, goexplore=replace(goexplore, explore_steps=explore),
                        test_episodes=TEST_EPISODES)
+
+
+def group_regime(group: str, preset: str) -> str:
+    """The regime folder that holds ``group``'s runs: a live regime changes curiosity and exploration
+    only, so its MADDPG runs are the paper regime's (same config), trained once."""
+    if REGIMES[preset][1] and group.split("_", 1)[1] == "maddpg":
+        return next(r for r, v in REGIMES.items() if v == (REGIMES[preset][0], False))
+    return preset
 
 
 @dataclass(frozen=True)

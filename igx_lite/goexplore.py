@@ -28,7 +28,7 @@ from igx_lite.env import N_ACTIONS, ConfigError, GameState, TagGame
 from igx_lite.rollout import replay
 
 DRIVERS = ("round_robin", "prey", "random")
-POLICIES = ("random", "policy")
+POLICIES = ("random", "policy", "driver_random")
 RETURNS = ("restore", "replay")
 
 
@@ -48,8 +48,9 @@ class GoExploreConfig:
     """Random exploration repeats an agent's previous action with this probability (Go-Explore:
     0.95), so that it travels rather than jitters."""
     explore_policy: str = "random"
-    """"random": uniform random actions (with repeats), as Go-Explore; "policy": the current
-    policies, sampled."""
+    """"random": uniform random actions (with repeats) for every agent, as Go-Explore; "policy": the
+    current policies, sampled; "driver_random": the phase's driver acts at random, the others with
+    their current policies, sampled (the paper: "each agent explores"; the live preset)."""
     driver: str = "round_robin"
     """Whose archive chooses the cell: "round_robin" (agent k mod n in phase k), "prey" (the prey's
     always), "random". Interpretation 1."""
@@ -59,6 +60,10 @@ class GoExploreConfig:
     archive_from_episodes: bool = True
     """Also add the cells the training episodes reach, not only those of exploration phases
     (without: only each episode's reset state, where exploration starts from)."""
+    arena_only: bool = False
+    """Keep the phases in the game: only positions inside the arena (|x|, |y| < 1) make cells, and a
+    phase ends once its driver has left the arena (the live preset). Without it (the paper, Go-Explore)
+    a plane without walls lets most cells and phases lie outside, where nobody is ever caught."""
 
     def __post_init__(self) -> None:
         if isinstance(self.explore_steps, bool) or not isinstance(self.explore_steps, int) or self.explore_steps < 1:
@@ -74,9 +79,18 @@ class GoExploreConfig:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected one of {', '.join(allowed)}")
 
 
+ARENA = 1.0
+"""The arena is |x|, |y| < ARENA: where the prey is not yet punished for leaving (``arena_only``)."""
+
+
 def cells_of(pos: np.ndarray, cell_size: float) -> np.ndarray:
     """(n, 2) positions -> (n, 2) integer grid cells: floor(x / cell_size). Exact floats are not cells."""
     return np.floor(pos / cell_size).astype(np.int64)
+
+
+def inside_arena(pos: np.ndarray) -> np.ndarray:
+    """(..., 2) positions -> (...) booleans: inside the arena."""
+    return np.all(np.abs(pos) < ARENA, axis=-1)
 
 
 @dataclass
@@ -158,9 +172,12 @@ class GoExplore:
         positions and every agent's return so far at frames start..T; ``snapshots`` likewise.
         """
         cells = cells_of(positions[:, : self.n_agents], self.config.cell_size)  # (frames, A, 2)
+        keep = inside_arena(positions[:, : self.n_agents]) | (not self.config.arena_only)  # (frames, A)
         for k in range(1, len(positions)):
             t = start + k
             for i, archive in enumerate(self.archives):
+                if not keep[k, i]:
+                    continue
                 new = archive.visit(tuple(cells[k, i].tolist()), seed, actions[:t], returns[k], snapshots[k], episode)
                 self.new_cells[i] += new
 
@@ -169,7 +186,10 @@ class GoExplore:
         self.game.reset(seed=seed)
         snapshot = self.game.snapshot()
         cells = cells_of(positions[None, : self.n_agents], self.config.cell_size)[0]
+        keep = inside_arena(positions[: self.n_agents]) | (not self.config.arena_only)
         for i, archive in enumerate(self.archives):
+            if not keep[i]:
+                continue
             self.new_cells[i] += archive.visit(tuple(cells[i].tolist()), seed, np.zeros((0, self.n_agents), np.int8),
                                                np.zeros(self.n_agents), snapshot, episode)
 
@@ -187,11 +207,18 @@ class GoExplore:
             return self.game.restore(entry.snapshot)
         return replay(self.game, entry.seed, entry.actions)
 
-    def explore_actions(self, obs: np.ndarray, previous: np.ndarray, learner) -> np.ndarray:
-        if self.config.explore_policy == "policy" and learner is not None:
+    def explore_actions(self, obs: np.ndarray, previous: np.ndarray, learner, driver: int = 0) -> np.ndarray:
+        """The joint action of one exploration step (``previous``: the step before's, for repeats)."""
+        policy = self.config.explore_policy
+        if policy == "policy" and learner is not None:
             return learner.act(obs, self.rng)
         fresh = self.rng.integers(0, N_ACTIONS, self.n_agents)  # each agent repeats with repeat_prob
-        return np.where(self.rng.random(self.n_agents) < self.config.repeat_prob, previous, fresh)
+        actions = np.where(self.rng.random(self.n_agents) < self.config.repeat_prob, previous, fresh)
+        if policy == "driver_random" and learner is not None:
+            others = learner.act(obs, self.rng)  # every agent but the driver follows its policy
+            others[driver] = actions[driver]
+            return others
+        return actions
 
     def explore(self, buffer, episode: int, learner=None) -> dict:
         """One exploration phase; its transitions go into ``buffer``. Returns what it did."""
@@ -204,21 +231,24 @@ class GoExplore:
         entry = archive.entries[cell]
         obs = self.go(entry)
         positions, returns, snapshots = [self.game.pos.copy()], [entry.returns], [entry.snapshot]
-        new_actions, a = [], self.rng.integers(0, N_ACTIONS, self.n_agents)
+        new_actions, rewards, a = [], [], self.rng.integers(0, N_ACTIONS, self.n_agents)
         for _ in range(self.config.explore_steps):
-            a = self.explore_actions(obs, a, learner)
+            a = self.explore_actions(obs, a, learner, driver=agent)
             next_obs, r, _ = self.game.step(a)
             buffer.add(obs, a, r, next_obs)
             obs = next_obs
             new_actions.append(a)
+            rewards.append(r)
             positions.append(self.game.pos.copy())
             returns.append(returns[-1] + r)
             snapshots.append(self.game.snapshot())
+            if self.config.arena_only and not inside_arena(self.game.pos[agent]):
+                break  # the driver left the game: the phase ends here
         actions = np.concatenate([entry.actions, np.array(new_actions, dtype=entry.actions.dtype)])
         self.add_trajectory(entry.seed, actions, np.array(positions), np.array(returns), snapshots, episode,
                             start=entry.length)
-        return {"agent": agent, "cell": cell, "steps": self.config.explore_steps, "start": entry.length,
-                "positions": np.array(positions)}
+        return {"agent": agent, "cell": cell, "steps": len(new_actions), "start": entry.length,
+                "positions": np.array(positions), "rewards": np.array(rewards)}
 
     # -- checkpoints --------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from gymnasium.wrappers.utils import RunningMeanStd
 
 from igx_lite.env import ConfigError
 from igx_lite.maddpg import StackedMLP, clip_grad_norm_per_agent
@@ -54,6 +55,12 @@ class ICMConfig:
     """Largest gradient norm per agent's module (noreward-rl GRAD_NORM_CLIP = 40)."""
     reward_clip: float | None = None
     """Clip each intrinsic reward to [0, reward_clip]; None: no clipping (the paper mentions none)."""
+    normalise: bool = False
+    """Divide each agent's forward error by the running standard deviation of all the forward errors
+    its module has made so far, before eta scales it (Burda et al. 2019, RND, normalise intrinsic
+    rewards by a running std; they use the intrinsic returns', we the per-transition errors'). The
+    reward is then eta times a number of order 1 for every agent, whatever its observation's scale,
+    and keeps that scale as the module learns (the live preset). False: the paper's raw error."""
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
@@ -94,6 +101,8 @@ class ICM:
         self._row_offset = (torch.arange(A) * n_actions).unsqueeze(1)  # agent i's rows of the flattened action rows
         # 1 on each agent's real observation entries, 0 on the padding: (A, 1, D).
         self.mask = torch.tensor([[c < d for c in range(D)] for d in obs_dims], dtype=torch.float32).unsqueeze(1)
+        # Running mean and variance of each agent's forward errors (normalise), gymnasium's parallel update.
+        self.error_stats = RunningMeanStd(shape=(A,))
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """phi(o): (A, B, D) -> (A, B, hidden)."""
@@ -131,9 +140,16 @@ class ICM:
         forward_error = 0.5 * error.pow(2).sum(dim=2)  # (A, B)
         return forward_error, self.predict_action(phi, phi_next)
 
-    def _reward(self, forward_error: torch.Tensor) -> torch.Tensor:
-        """(A, B) forward errors -> (B, A) intrinsic rewards, checked."""
-        reward = self.config.eta * forward_error.detach().T
+    def _reward(self, forward_error: torch.Tensor, learn: bool = False) -> torch.Tensor:
+        """(A, B) forward errors -> (B, A) intrinsic rewards, checked; ``learn``: a training batch, whose
+        errors join the running statistics first (views such as curiosity maps leave them alone)."""
+        error = forward_error.detach()
+        if self.config.normalise:
+            if learn:
+                self.error_stats.update(error.T.double().numpy())  # (B, A) samples
+            std = torch.from_numpy(np.sqrt(self.error_stats.var)).to(error.dtype).clamp(min=1e-8)  # (A,)
+            error = error / std[:, None]
+        reward = self.config.eta * error.T
         if self.config.reward_clip is not None:
             reward = reward.clamp(max=self.config.reward_clip)
         if not torch.isfinite(reward).all():
@@ -155,7 +171,7 @@ class ICM:
         Returns the rewards and per-agent losses and inverse-model accuracy.
         """
         forward_error, logits = self._errors(obs, actions, next_obs)
-        reward = self._reward(forward_error)
+        reward = self._reward(forward_error, learn=True)
         forward_loss = forward_error.mean(dim=1)  # (A,)
         # Cross-entropy by hand (torch's is twice as slow over 5 classes): -log softmax(logits)[a].
         log_probs = logits - logits.logsumexp(dim=2, keepdim=True)  # (A, B, n)
@@ -182,6 +198,9 @@ class ICM:
             "forward_model": self.forward_model.state_dict(),
             "inverse_model": self.inverse_model.state_dict(),
             "optim": self.optim.state_dict(),
+            "error_stats": {"mean": torch.from_numpy(self.error_stats.mean.copy()),
+                            "var": torch.from_numpy(self.error_stats.var.copy()),
+                            "count": torch.tensor(float(self.error_stats.count), dtype=torch.float64)},
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -189,3 +208,7 @@ class ICM:
         self.forward_model.load_state_dict(state["forward_model"])
         self.inverse_model.load_state_dict(state["inverse_model"])
         self.optim.load_state_dict(state["optim"])
+        if "error_stats" in state:  # modules saved before normalisation existed have none
+            stats = state["error_stats"]
+            self.error_stats.mean, self.error_stats.var = stats["mean"].numpy().copy(), stats["var"].numpy().copy()
+            self.error_stats.count = float(stats["count"])

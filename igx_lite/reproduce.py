@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from igx_lite.experiments import EXPERIMENTS, group_config, groups_of
+from igx_lite.experiments import EXPERIMENTS, group_config, group_regime, groups_of
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import RunFolderError
+from igx_lite.runs import RunFolderError, evaluate_settings
 
 RECORDED_EPISODES = 2
 """Test episodes recorded per run group (seed 0's trained policy)."""
@@ -46,7 +46,8 @@ def specs_for(names, seeds: int, preset: str, out: Path, smoke: bool) -> list[Ru
             if smoke:
                 config = smoke_config(config)
             command = f"python -m igx_lite reproduce {' '.join(names)} --seeds {seeds} --preset {preset}"
-            specs.append(RunSpec(config, out / preset / group / f"seed_{seed}", command + (" --smoke" if smoke else "")))
+            folder = out / group_regime(group, preset) / group / f"seed_{seed}"  # live MADDPG = the paper's
+            specs.append(RunSpec(config, folder, command + (" --smoke" if smoke else "")))
     return specs
 
 
@@ -65,8 +66,37 @@ def read_metrics(folder: Path) -> list[dict]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
+TABLE_KEYS = {
+    "test": "the test episodes (training observations, greedy actions)",
+    "test_full": "the test episodes under full observability (sampled actions)",
+    "test_full_greedy": "the test episodes under full observability (greedy actions)",
+    "train": "the training episodes (sampled actions)",
+}
+"""Which returns a table shows: key (results.json's ``<key>_prey``, ``<key>_predator``) -> words."""
+SETTING_KEYS = {"test_full": "full_view_sampled", "test_full_greedy": "full_view_greedy"}
+
+
+def exploration_row(summary: dict) -> dict:
+    """One run's exploration diagnostics, by role (means over predators; the prey), from its summary."""
+    e, row = summary["exploration"], {}
+    for source in ("episode", "explore"):
+        if source not in e:
+            continue
+        inside = e[source]["inside"]
+        row[f"inside_{source}_predator"] = float(np.mean([v for k, v in inside.items() if k.startswith("adversary")]))
+        row[f"inside_{source}_prey"] = float(np.mean([v for k, v in inside.items() if k.startswith("agent")]))
+        row[f"contacts_per_1000_{source}"] = e[source]["contacts_per_1000"]
+    for key in ("intrinsic_ratio", "intrinsic_ratio_last_fifth"):
+        for role, prefix in (("predator", "adversary"), ("prey", "agent")):
+            values = [v for k, v in e[key].items() if k.startswith(prefix) and v is not None]
+            if values:  # none: no curiosity, or no extrinsic reward to compare with
+                row[f"{key}_{role}"] = float(np.mean(values))
+    return row
+
+
 def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
-    """Per group: every seed's test returns and training-time mean returns, and the wall time."""
+    """Per group: every seed's test returns (in every test setting), training-time mean returns, the wall
+    time and, for runs that recorded them, the exploration diagnostics."""
     groups: dict = {}
     for spec, s in zip(specs, summaries):
         rows = read_metrics(spec.out)
@@ -79,24 +109,66 @@ def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
         g["train_prey"].append(float(np.mean([v for k, v in train.items() if k.startswith("agent")])))
         g["train_predator"].append(float(np.mean([v for k, v in train.items() if k.startswith("adversary")])))
         g["train_seconds"].append(s["train_seconds"])
+        settings = evaluate_settings(spec.out, spec.command)["settings"]
+        for key, setting in SETTING_KEYS.items():
+            g.setdefault(f"{key}_prey", []).append(settings[setting]["prey"])
+            g.setdefault(f"{key}_predator", []).append(float(np.mean(settings[setting]["predator_each"])))
+        if "exploration" in s:
+            for k, v in exploration_row(s).items():
+                g.setdefault(f"exploration_{k}", []).append(v)
     return groups
 
 
 def format_table(name: str, groups: dict, key: str = "test") -> str:
-    """The paper's table beside ours: mean [95% CI] over seeds, prey and each predator."""
+    """The paper's table beside ours: mean [95% CI] over seeds, prey and each predator (``key``: TABLE_KEYS)."""
     exp = EXPERIMENTS[name]
-    lines = [f"{name}: mean episode return over the {key} episodes, mean +/- 95% CI over seeds",
+    lines = [f"{name}: mean episode return over {TABLE_KEYS[key]}, mean +/- 95% CI over seeds",
              f"  {'':24s} {'prey (paper)':>13s} {'prey (ours)':>20s} {'predator (paper)':>17s} "
              f"{'predator (ours)':>18s} {'s / run':>8s} seeds"]
     for label, group in exp.columns.items():
         g = groups[group]
         paper = exp.paper.get(label)
+        if f"{key}_prey" not in g:  # results merged from a folder written before this setting was tabled
+            lines.append(f"  {label:24s} (not tested in this setting: run reproduce again)")
+            continue
         prey, pred = ci95(g[f"{key}_prey"]), ci95(g[f"{key}_predator"])
+        paper_prey, paper_pred = (f"{paper[0]:13.2f}", f"{paper[1]:17.2f}") if paper else (" " * 13, " " * 17)
         lines.append(
-            f"  {label:24s} {paper[0] if paper else float('nan'):13.2f} {prey[0]:11.2f} +/- {prey[1]:6.2f} "
-            f"{paper[1] if paper else float('nan'):17.2f} {pred[0]:9.2f} +/- {pred[1]:5.2f} "
+            f"  {label:24s} {paper_prey} {prey[0]:11.2f} +/- {prey[1]:6.2f} "
+            f"{paper_pred} {pred[0]:9.2f} +/- {pred[1]:5.2f} "
             f"{np.mean(g['train_seconds']):8.1f} {len(g['seeds'])}")
     return "\n".join(lines)
+
+
+def format_exploration(name: str, groups: dict) -> str:
+    """Where each column's stored transitions ended and how loud its curiosity was (means over seeds);
+    empty when no run of the experiment recorded the diagnostics."""
+    exp = EXPERIMENTS[name]
+    cols = [("inside_episode_predator", "in, ep, pred"), ("inside_episode_prey", "in, ep, prey"),
+            ("inside_explore_predator", "in, ex, pred"), ("inside_explore_prey", "in, ex, prey"),
+            ("contacts_per_1000_episode", "contacts/1k ep"), ("contacts_per_1000_explore", "contacts/1k ex"),
+            ("intrinsic_ratio_predator", "ratio pred"), ("intrinsic_ratio_prey", "ratio prey"),
+            ("intrinsic_ratio_last_fifth_predator", "ratio pred, last 1/5")]
+    rows = [(label, groups[g]) for label, g in exp.columns.items() if f"exploration_{cols[0][0]}" in groups[g]]
+    if not rows:
+        return ""
+    lines = [f"{name}: exploration diagnostics, mean over seeds (in: fraction of stored transitions ending inside "
+             "the arena; ep: the policy's episodes; ex: exploration phases; ratio: intrinsic / |extrinsic| reward)",
+             f"  {'':24s} " + " ".join(f"{h:>14s}" for _, h in cols)]
+    for label, g in rows:
+        cells = []
+        for key, _ in cols:
+            values = g.get(f"exploration_{key}")  # a mean over the seeds that have it
+            cells.append(f"{np.mean(values):14.3f}" if values else f"{'':>14s}")
+        lines.append(f"  {label:24s} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def experiment_text(name: str, groups: dict) -> str:
+    """Every table of one experiment, as results.md holds them."""
+    parts = [format_table(name, groups, key) for key in TABLE_KEYS]
+    exploration = format_exploration(name, groups)
+    return "\n\n".join(parts + ([exploration] if exploration else []))
 
 
 def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default", out: str | Path = "data",
@@ -107,7 +179,7 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
     summaries = run_all(specs, workers=workers, progress=progress)
     groups = group_results(specs, summaries)
     folder = out / preset
-    tables = {n: {"test": format_table(n, groups), "train": format_table(n, groups, "train")} for n in names}
+    tables = {n: {key: format_table(n, groups, key) for key in TABLE_KEYS} for n in names}
     # Merge with the results of other experiments already in the folder, so that reproducing one
     # experiment does not drop the others' tables.
     old = json.loads((folder / "results.json").read_text()) if (folder / "results.json").exists() else {}
@@ -122,14 +194,13 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
                    "provenance": provenance(specs[0].command if specs else "reproduce")}
     atomic_write_json(folder / "results.json", record_json)
     merged = record_json["groups"]
-    text = "\n\n".join(f"{format_table(n, merged)}\n\n{format_table(n, merged, 'train')}"
-                       for n in record_json["experiments"])
+    text = "\n\n".join(experiment_text(n, merged) for n in record_json["experiments"])
     atomic_write_bytes(folder / "results.md", (text + "\n").encode())
     write_figures(names, specs, folder)
     if record:
         write_recordings(specs, folder)
     for t in tables.values():
-        print(t["test"] + "\n")
+        print(t["test"] + "\n\n" + t["test_full"] + "\n")
     return record_json
 
 
@@ -156,15 +227,17 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
 
 
 def write_recordings(specs: list[RunSpec], folder: Path) -> None:
-    """A short recording of test episodes of seed 0's trained policy, for every group."""
+    """A short recording of test episodes of seed 0's trained policy, for every group of this regime
+    (``<group>.rrd``), and one sampled test episode under full observability (``<group>_full_view.rrd``)."""
     from igx_lite.curiosity import play_with_curiosity
+    from igx_lite.env import TagGame
     from igx_lite.recording import write_episodes
     from igx_lite.rollout import play_episode
     from igx_lite.runs import load_model
     from igx_lite.train import TEST_SEED
 
     for spec in specs:
-        if spec.config.seed != 0:
+        if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live
             continue
         trainer = load_model(spec.out)
         game = trainer.eval_game
@@ -175,6 +248,12 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
             traces = [play_episode(game, trainer.learner.act, s) for s in seeds]
         write_episodes(folder / "recordings" / f"{spec.out.parent.name}.rrd", game.scene(), traces,
                        recording_id=f"{folder.name}/{spec.out.parent.name}")
+        # The paper's test setting as read in notebook 04: every agent sees everything, actions sampled.
+        full = TagGame(dataclasses.replace(trainer.config.game, view_radius=None))
+        rng = np.random.default_rng([trainer.config.seed, 4])  # the stream Trainer.test(actions="sampled") uses
+        trace = play_episode(full, lambda obs: trainer.learner.act(obs, rng), TEST_SEED)
+        write_episodes(folder / "recordings" / f"{spec.out.parent.name}_full_view.rrd", full.scene(), [trace],
+                       recording_id=f"{folder.name}/{spec.out.parent.name}_full_view")
 
 
 def load_results(out: str | Path = "data", preset: str = "default") -> dict:

@@ -4,7 +4,9 @@
     DIR/checkpoint.pt    everything needed to resume (written atomically)
     DIR/model.pt         the trained networks alone, small (written at the end)
     DIR/summary.json     written last: method, seed, episodes, steps, train_seconds,
-                         test returns, the config, provenance
+                         test returns, exploration diagnostics, the config, provenance
+    DIR/tests.json       the trained policies tested in other settings (TEST_SETTINGS),
+                         written on demand by :func:`evaluate_settings` (``reproduce`` does)
 
 A folder with ``summary.json`` holds a finished run; one with only a checkpoint,
 an unfinished run that ``resume=True`` continues exactly.
@@ -18,10 +20,20 @@ import json
 from pathlib import Path
 
 from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from igx_lite.diagnostics import intrinsic_ratio
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.train import Trainer, TrainConfig
 
-CHECKPOINT, METRICS, SUMMARY, MODEL = "checkpoint.pt", "metrics.csv", "summary.json", "model.pt"
+CHECKPOINT, METRICS, SUMMARY, MODEL, TESTS = "checkpoint.pt", "metrics.csv", "summary.json", "model.pt", "tests.json"
+TEST_SETTINGS = {
+    "train_view_greedy": ("train", "greedy"),
+    "full_view_sampled": (None, "sampled"),
+    "full_view_greedy": (None, "greedy"),
+}
+"""Name -> (view radius, actions) of the test settings every run is tabled under: the training
+observations with greedy actions (the kit's test), and full observability (the view radius removed),
+sampled or greedy: the reading of the paper's "different setting from the training" that matches
+the order of magnitude of its prey column (notebook 04, interpretation 2)."""
 
 
 class RunFolderError(RuntimeError):
@@ -75,12 +87,40 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         "explore_steps": trainer.explore_steps,
         "updates": trainer.updates,
         "test": trainer.test(),
+        "exploration": exploration_summary(trainer),
         "resumed_at_episode": resumed_at or None,
         "config": config.to_dict(),
         "provenance": provenance(command or "igx_lite.runs.train_run", threads=config.threads),
     }
     atomic_write_json(out / SUMMARY, summary)
     return summary
+
+
+def exploration_summary(trainer: Trainer) -> dict:
+    """Where the run's stored transitions ended, by source, and how loud its curiosity was
+    (igx_lite.diagnostics): the summary's ``exploration``."""
+    names = trainer.game.agent_names
+    return {**trainer.exploration.summary(names),
+            "intrinsic_ratio": intrinsic_ratio(trainer.metrics, names),
+            "intrinsic_ratio_last_fifth": intrinsic_ratio(trainer.metrics, names, last=0.2)}
+
+
+def evaluate_settings(out: str | Path, command: list[str] | str | None = None) -> dict:
+    """The finished run in ``out`` tested in every TEST_SETTINGS setting, on the config's test episodes;
+    cached in ``out/tests.json`` (a setting already there is not recomputed)."""
+    out = Path(out)
+    path = out / TESTS
+    record = json.loads(path.read_text()) if path.exists() else {"settings": {}}
+    missing = [name for name in TEST_SETTINGS if name not in record["settings"]]
+    if not missing:
+        return record
+    trainer = load_model(out)
+    for name in missing:
+        view_radius, actions = TEST_SETTINGS[name]
+        record["settings"][name] = trainer.test(view_radius=view_radius, actions=actions)
+    record["provenance"] = provenance(command or "igx_lite.runs.evaluate_settings", threads=trainer.config.threads)
+    atomic_write_json(path, record)
+    return record
 
 
 def load_model(out: str | Path) -> Trainer:

@@ -7,7 +7,8 @@
             every `target_update_every` steps: soft-update the targets
         every `eval_every` episodes: greedy episodes on fixed evaluation seeds
         every `checkpoint_every` episodes: save everything needed to resume
-    test: greedy episodes on held-out seeds
+    test: episodes on held-out seeds (greedy, the training observations, unless
+    `test_view_radius` / `test_actions` say otherwise)
 
 Seeds: training episode k of run seed s resets with ``s * 1_000_000 + k``;
 evaluation episode j with ``EVAL_SEED + j`` (the same for every run);
@@ -28,6 +29,7 @@ from tqdm.auto import tqdm
 from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.detachment import Coverage
+from igx_lite.diagnostics import ExplorationStats
 from igx_lite.goexplore import GoExplore, GoExploreConfig
 from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
@@ -36,6 +38,7 @@ from igx_lite.replay import ReplayBuffer
 EVAL_SEED = 1_000_000_000
 TEST_SEED = 2_000_000_000
 METHODS = ("maddpg", "icm", "igx")
+TEST_ACTIONS = ("greedy", "sampled")
 """maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er).
 igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training episode."""
 
@@ -64,7 +67,14 @@ class TrainConfig:
     eval_episodes: int = 5
     """Greedy episodes per evaluation, on the fixed seeds EVAL_SEED + j."""
     test_episodes: int = 100
-    """Greedy test episodes after training, on held-out seeds (paper: 100)."""
+    """Test episodes after training, on held-out seeds (paper: 100)."""
+    test_view_radius: float | str | None = "train"
+    """The test's view radius: "train" (the game's own, the training observations), a number, or
+    None / "none" (full observability). The paper tests "in the prey-predator environment (different
+    setting from the training)" (notebook 04, interpretation 2)."""
+    test_actions: str = "greedy"
+    """The test's actions: "greedy" (argmax of each policy) or "sampled" (a sample of each policy,
+    as in training; drawn from a generator seeded by the run seed)."""
     checkpoint_every: int = 50
     """Training episodes between checkpoints (and at the end)."""
     threads: int = 1
@@ -81,6 +91,14 @@ class TrainConfig:
                 raise ConfigError(f"{name} = {value!r} is not allowed: expected an integer >= 1")
         if self.episodes >= 1_000_000:
             raise ConfigError(f"episodes = {self.episodes} is not allowed: expected fewer than 1,000,000")
+        radius = self.test_view_radius
+        if isinstance(radius, str) and radius.strip().lower() in ("none", "train"):
+            object.__setattr__(self, "test_view_radius", None if radius.strip().lower() == "none" else "train")
+        elif radius is not None:
+            GameConfig(view_radius=radius)  # the game's own check: a positive finite number
+            object.__setattr__(self, "test_view_radius", float(radius))
+        if self.test_actions not in TEST_ACTIONS:
+            raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         if self.checkpoint_every % self.eval_every:
             # A checkpoint falls right after an evaluation, when nothing is pending.
             raise ConfigError(
@@ -135,6 +153,8 @@ class Trainer:
         self.env_steps = 0  # the policy's own steps (exploration phases not counted)
         self.explore_steps = 0
         self.coverage = Coverage(A, config.goexplore.cell_size)
+        # Where stored transitions end, by source: the policy's episodes, and the exploration phases (igx).
+        self.exploration = ExplorationStats(A, ("episode", "explore") if self.explorer else ("episode",))
         self.updates = 0
         self.train_seconds = 0.0
         self.metrics: list[dict] = []  # one row per evaluation
@@ -174,6 +194,7 @@ class Trainer:
             a = self.learner.act(obs, self.act_rng)
             next_obs, rewards, done = self.game.step(a)
             self.buffer.add(obs, a, rewards, next_obs)
+            self.exploration.add("episode", self.game.pos[: self.game.n_agents], rewards)
             self.env_steps += 1
             self.learn_if_due()
             obs, total = next_obs, total + rewards
@@ -194,18 +215,21 @@ class Trainer:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
             phase = self.explorer.explore(self.buffer, self.episode, self.learner)
             self.explore_steps += phase["steps"]
+            if phase["steps"]:
+                self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])
         # What the episode did, for views such as igx_lite.training_recording (not checkpointed).
         self.last_episode = {"seed": seed, "global_step": start, "actions": actions, "positions": positions,
                              "rewards": np.array(step_rewards), "phase": phase}
         return total
 
-    def play_greedy(self, seeds) -> np.ndarray:
-        """(len(seeds), A) episode returns of the greedy policies (no learning)."""
-        game, returns = self.eval_game, []
+    def play_greedy(self, seeds, game: TagGame | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(len(seeds), A) episode returns of the policies (no learning): greedy, or sampled with ``rng``;
+        in ``game`` (default: the evaluation game, the training observations)."""
+        game, returns = game or self.eval_game, []
         for seed in seeds:
             obs, total, done = game.reset(seed=int(seed)), np.zeros(game.n_agents), False
             while not done:
-                obs, rewards, done = game.step(self.learner.act(obs))
+                obs, rewards, done = game.step(self.learner.act(obs, rng))
                 total += rewards
             returns.append(total)
         return np.array(returns)
@@ -222,6 +246,7 @@ class Trainer:
         row["eval_contacts"] = float(contacts.mean())
         row["eval_prey_boundary_penalty"] = float((-evals[:, P:].sum(axis=1) - evals[:, 0]).mean())
         row.update(self.coverage.interval_row(names))
+        row.update(self.exploration.interval_row(names))
         if self.explorer is not None:
             row["explore_steps"] = self.explore_steps
             for i, n in enumerate(names):
@@ -249,6 +274,7 @@ class Trainer:
             "curiosity": self.curiosity.state_dict() if self.curiosity is not None else {},
             "explorer": self.explorer.state_dict() if self.explorer is not None else {},
             "coverage": self.coverage.state_dict(),
+            "exploration": self.exploration.state_dict(),
             "buffer": self.buffer.state_dict(),
             "act_rng": self.act_rng.bit_generator.state,
             "sample_rng": self.sample_rng.bit_generator.state,
@@ -269,6 +295,8 @@ class Trainer:
             self.explorer.load_state_dict(state["explorer"])
         if "coverage" in state:  # checkpoints written before coverage was tracked have none
             self.coverage.load_state_dict(state["coverage"])
+        if "exploration" in state:  # nor, before they were counted, the exploration statistics
+            self.exploration.load_state_dict(state["exploration"])
         self.buffer.load_state_dict(state["buffer"])
         self.act_rng.bit_generator.state = state["act_rng"]
         self.sample_rng.bit_generator.state = state["sample_rng"]
@@ -328,14 +356,24 @@ class Trainer:
             "steps/s": f"{steps_per_s:,.0f}",
         }
 
-    def test(self) -> dict:
-        """Greedy episodes on held-out seeds: mean return per agent and per role."""
+    def test(self, view_radius: float | str | None = "config", actions: str = "config") -> dict:
+        """Episodes on held-out seeds: mean return per agent and per role. The setting defaults to the
+        config's (``test_view_radius``: "train", a number or None; ``test_actions``: "greedy" or "sampled")."""
+        view_radius = self.config.test_view_radius if view_radius == "config" else view_radius
+        actions = self.config.test_actions if actions == "config" else actions
+        if actions not in TEST_ACTIONS:
+            raise ConfigError(f"actions = {actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         names, P = self.game.agent_names, self.game.n_predators
-        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes))
+        game = (self.eval_game if view_radius == "train"
+                else TagGame(replace(self.config.game, view_radius=view_radius)))
+        rng = np.random.default_rng([self.config.seed, 4]) if actions == "sampled" else None
+        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes), game, rng)
         means = returns.mean(axis=0)
         return {
             "episodes": self.config.test_episodes,
             "first_seed": TEST_SEED,
+            "view_radius": view_radius,
+            "actions": actions,
             "prey": float(means[P:].mean()),
             "predator_each": [float(v) for v in means[:P]],
             "per_agent": {n: float(v) for n, v in zip(names, means)},
