@@ -28,7 +28,7 @@ def positive_int(text: str) -> int:
 
 
 def reproduce_target(text: str) -> str:
-    allowed = ["all", "baseline", *EXPERIMENTS]
+    allowed = ["all", "baseline", "pilot", *EXPERIMENTS]
     if text not in allowed:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
     return text
@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
         "'baseline' writes the random-play baselines.",
     )
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
-                       help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2 or exp3")
+                       help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2, exp3, or pilot "
+                       "(the live preset's curiosity scale, chosen on pilot seeds)")
     repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
     repro.add_argument("--preset", choices=list(REGIMES), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
@@ -185,6 +186,10 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if "baseline" in what or "all" in what:
                 reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
+            if "pilot" in what:
+                from igx_lite.pilot import reproduce_pilot
+
+                reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
             if names:
                 reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
         except (ConfigError, RunFolderError, CheckpointError) as err:

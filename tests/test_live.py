@@ -174,3 +174,34 @@ def test_the_command_line_takes_the_live_preset_and_the_test_setting(tmp_path):
     assert summary["config"]["icm"] == {**summary["config"]["icm"], "normalise": True, "eta": 0.2}
     assert summary["config"]["goexplore"]["arena_only"] is True
     assert summary["test"]["view_radius"] is None and summary["test"]["actions"] == "sampled"
+
+
+# -- the pilot that chose the live curiosity scale ---------------------------------------------
+def test_the_pilot_chooses_the_eta_nearest_the_bands_middle_on_a_log_scale():
+    from igx_lite.pilot import choose_eta
+
+    band = (0.1, 1.0)  # middle: 0.316
+    assert choose_eta({0.01: [0.01, 0.02], 0.1: [0.1, 0.12], 0.3: [0.3, 0.35], 1.0: [1.1, 0.9]}, band) == 0.3
+    assert choose_eta({0.1: [0.12, 0.1], 1.0: [1.1, 0.9]}, band) == 0.1  # 0.11 is nearer than 1.0 on a log scale
+    assert choose_eta({0.1: [None, 0.2], 1.0: [None, 2.0]}, band) is None  # a seed without a ratio: no choice
+
+
+def test_a_smoke_pilot_trains_every_candidate_and_records_its_ratios(tmp_path):
+    from igx_lite.pilot import PILOT_ETAS, PILOT_SEEDS, reproduce_pilot
+
+    record = reproduce_pilot(out=tmp_path, workers=1, smoke=True, progress=False)
+    assert set(record["ratios"]) == {str(eta) for eta in PILOT_ETAS}
+    assert all(len(r) == len(PILOT_SEEDS) for r in record["ratios"].values())
+    assert json.loads((tmp_path / "live_pilot" / "pilot.json").read_text())["smoke"] is True
+
+
+def test_the_committed_pilot_chose_the_eta_the_live_preset_uses():
+    from pathlib import Path
+
+    from igx_lite.experiments import LIVE_ETA
+
+    path = Path(__file__).resolve().parent.parent / "data" / "live_pilot" / "pilot.json"
+    if not path.exists():
+        pytest.skip("no committed pilot in data/live_pilot yet: python -m igx_lite reproduce pilot")
+    record = json.loads(path.read_text())
+    assert record["smoke"] is False and record["chosen_eta"] == LIVE_ETA
