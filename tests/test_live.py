@@ -205,3 +205,22 @@ def test_the_committed_pilot_chose_the_eta_the_live_preset_uses():
         pytest.skip("no committed pilot in data/live_pilot yet: python -m igx_lite reproduce pilot")
     record = json.loads(path.read_text())
     assert record["smoke"] is False and record["chosen_eta"] == LIVE_ETA
+
+
+# -- what a comparison of seeds could have seen ------------------------------------------------
+def test_the_smallest_detectable_difference_has_the_asked_power_and_shrinks_with_more_seeds():
+    from scipy import stats
+
+    from igx_lite.statistics import compare_seeds, power_two_sample, smallest_detectable_difference
+
+    d5 = smallest_detectable_difference(1.0, 5, 5)
+    assert power_two_sample(d5, 1.0, 5, 5) == pytest.approx(0.8, abs=1e-6)
+    assert 1.9 < d5 < 2.1  # the textbook value: about 2 standard deviations at 5 seeds per group
+    assert smallest_detectable_difference(1.0, 30, 30) < 0.8 < d5
+    assert power_two_sample(0.0, 1.0, 5, 5) == pytest.approx(0.05)  # no effect: the test's own alpha
+    rng = np.random.default_rng(0)  # the noncentral t against simulated t-tests
+    a, b = rng.normal(d5, 1, (4000, 5)), rng.normal(0, 1, (4000, 5))
+    assert np.mean(stats.ttest_ind(a, b, axis=1).pvalue < 0.05) == pytest.approx(0.8, abs=0.03)
+    c = compare_seeds([1.0, 2.0, 3.0], [2.0, 4.0, 6.0])
+    assert c["difference"] == -2.0 and c["pooled_sd"] == pytest.approx(np.sqrt(2.5)) and 0 < c["p"] < 1
+    assert np.isnan(smallest_detectable_difference(0.0, 5, 5))
