@@ -95,7 +95,11 @@ class TrainConfig:
         if isinstance(radius, str) and radius.strip().lower() in ("none", "train"):
             object.__setattr__(self, "test_view_radius", None if radius.strip().lower() == "none" else "train")
         elif radius is not None:
-            GameConfig(view_radius=radius)  # the game's own check: a positive finite number
+            try:
+                GameConfig(view_radius=radius)  # the game's own check: a positive finite number
+            except ConfigError:
+                raise ConfigError(f"test_view_radius = {radius!r} is not allowed: expected a positive finite number, "
+                                  "None / 'none' (full observability) or 'train' (the game's own)") from None
             object.__setattr__(self, "test_view_radius", float(radius))
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")

@@ -148,7 +148,7 @@ def test_the_test_setting_is_an_option_and_full_observability_plays_a_game_witho
     configured.learner.load_state_dict(t.learner.state_dict())
     assert configured.test() == full
     for bad in ({"test_view_radius": -1.0}, {"test_view_radius": "all"}, {"test_actions": "best"}):
-        with pytest.raises(ConfigError):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
             config.with_(**bad)
 
 
