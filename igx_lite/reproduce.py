@@ -16,12 +16,13 @@ import math
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from igx_lite.experiments import EXPERIMENTS, group_config, group_regime, groups_of
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import RunFolderError, evaluate_settings
+from igx_lite.runs import TESTS, RunFolderError, evaluate_settings
 
 RECORDED_EPISODES = 2
 """Test episodes recorded per run group (seed 0's trained policy)."""
@@ -95,8 +96,8 @@ def exploration_row(summary: dict) -> dict:
 
 
 def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
-    """Per group: every seed's test returns (in every test setting), training-time mean returns, the wall
-    time and, for runs that recorded them, the exploration diagnostics."""
+    """Per group: every seed's test returns (in every test setting its ``tests.json`` holds), training-time
+    mean returns, the wall time and, for runs that recorded them, the exploration diagnostics. Reads only."""
     groups: dict = {}
     for spec, s in zip(specs, summaries):
         rows = read_metrics(spec.out)
@@ -109,10 +110,11 @@ def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
         g["train_prey"].append(float(np.mean([v for k, v in train.items() if k.startswith("agent")])))
         g["train_predator"].append(float(np.mean([v for k, v in train.items() if k.startswith("adversary")])))
         g["train_seconds"].append(s["train_seconds"])
-        settings = evaluate_settings(spec.out, spec.command)["settings"]
-        for key, setting in SETTING_KEYS.items():
-            g.setdefault(f"{key}_prey", []).append(settings[setting]["prey"])
-            g.setdefault(f"{key}_predator", []).append(float(np.mean(settings[setting]["predator_each"])))
+        settings = json.loads((spec.out / TESTS).read_text())["settings"] if (spec.out / TESTS).exists() else {}
+        for key, setting in SETTING_KEYS.items():  # runs not yet tested in a setting leave its columns out
+            if setting in settings:
+                g.setdefault(f"{key}_prey", []).append(settings[setting]["prey"])
+                g.setdefault(f"{key}_predator", []).append(float(np.mean(settings[setting]["predator_each"])))
         if "exploration" in s:
             for k, v in exploration_row(s).items():
                 g.setdefault(f"exploration_{k}", []).append(v)
@@ -177,6 +179,8 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
     out = Path(out)
     specs = specs_for(names, seeds, preset, out, smoke)
     summaries = run_all(specs, workers=workers, progress=progress)
+    for spec in tqdm(specs, desc="test settings", unit="run", disable=not progress):
+        evaluate_settings(spec.out, spec.command)  # each finished run under every TEST_SETTINGS setting, once
     groups = group_results(specs, summaries)
     folder = out / preset
     tables = {n: {key: format_table(n, groups, key) for key in TABLE_KEYS} for n in names}

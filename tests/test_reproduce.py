@@ -84,10 +84,23 @@ def test_the_reproduce_command_defaults_to_all_and_names_what_is_allowed(capsys)
     assert parser.parse_args(["reproduce"]).what == [] and parser.parse_args(["reproduce", "exp1", "exp3"]).what == ["exp1", "exp3"]
     with pytest.raises(SystemExit) as exit_:
         parser.parse_args(["reproduce", "exp4"])
-    assert exit_.value.code == 2 and "expected one of all, baseline, exp1" in capsys.readouterr().err
+    assert exit_.value.code == 2 and "expected one of all, baseline, pilot, exp1" in capsys.readouterr().err
 
 
 def test_reproducing_with_other_seeds_into_a_results_folder_is_refused(tmp_path):
     reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
     with pytest.raises(RunFolderError, match="use the same --seeds"):
         reproduce(("exp2",), seeds=1, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
+
+
+def test_a_live_smoke_sweep_shares_the_maddpg_runs_and_tables_full_observability_and_diagnostics(tmp_path):
+    result = reproduce(("exp1",), seeds=2, preset="live", out=tmp_path, smoke=True, workers=1, progress=False)
+    assert (tmp_path / "default" / "long_maddpg" / "seed_1" / "tests.json").exists()  # trained once, where it lives
+    assert not (tmp_path / "live" / "long_maddpg").exists()
+    assert {"long_icm", "long_igx50", "long_maddpg"} == set(result["groups"])
+    igx = result["groups"]["long_igx50"]
+    assert len(igx["test_full_prey"]) == 2 and len(igx["exploration_inside_explore_prey"]) == 2
+    text = (tmp_path / "live" / "results.md").read_text()
+    assert "full observability (sampled actions)" in text and "exploration diagnostics" in text
+    assert (tmp_path / "live" / "recordings" / "long_igx50_full_view.rrd").stat().st_size > 0
+    assert not (tmp_path / "live" / "recordings" / "long_maddpg.rrd").exists()  # recorded in default/
