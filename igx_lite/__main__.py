@@ -12,7 +12,7 @@ from igx_lite.experiments import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
-from igx_lite.train import METHODS, TEST_ACTIONS, TrainConfig
+from igx_lite.train import METHODS, PREY, TEST_ACTIONS, TrainConfig
 
 TRAIN_DOCS = field_docs(TrainConfig)
 
@@ -82,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
         train.add_argument("--" + name.replace("_", "-"), type=positive_int, default=default, help=TRAIN_DOCS[name] + " (default: %(default)s)")
     train.add_argument("--test-view-radius", default="train", metavar="RADIUS",
                        help=TRAIN_DOCS["test_view_radius"] + " (default: %(default)s)")
+    train.add_argument("--prey", default="learned", choices=list(PREY), help=TRAIN_DOCS["prey"] + " (default: %(default)s)")
     train.add_argument("--test-actions", default="greedy", choices=list(TEST_ACTIONS),
                        help=TRAIN_DOCS["test_actions"] + " (default: %(default)s)")
     add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
@@ -133,6 +134,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             goexplore=dataclasses.replace(goexplore, **config_overrides(args, GoExploreConfig)),
             test_view_radius=radius,
             test_actions=args.test_actions,
+            prey=args.prey,
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)

@@ -192,12 +192,13 @@ class ICM:
             "icm_inverse_accuracy": accuracy.numpy(),
         }
 
-    def state_dict(self) -> dict:
+    def state_dict(self, optimiser: bool = True) -> dict:
+        """Everything to resume exactly; ``optimiser=False``: the networks and statistics alone (model.pt)."""
         return {
             "encoder": self.encoder.state_dict(),
             "forward_model": self.forward_model.state_dict(),
             "inverse_model": self.inverse_model.state_dict(),
-            "optim": self.optim.state_dict(),
+            **({"optim": self.optim.state_dict()} if optimiser else {}),
             "error_stats": {"mean": torch.from_numpy(self.error_stats.mean.copy()),
                             "var": torch.from_numpy(self.error_stats.var.copy()),
                             "count": torch.tensor(float(self.error_stats.count), dtype=torch.float64)},
@@ -207,7 +208,8 @@ class ICM:
         self.encoder.load_state_dict(state["encoder"])
         self.forward_model.load_state_dict(state["forward_model"])
         self.inverse_model.load_state_dict(state["inverse_model"])
-        self.optim.load_state_dict(state["optim"])
+        if "optim" in state:  # a model.pt keeps no optimiser state
+            self.optim.load_state_dict(state["optim"])
         if "error_stats" in state:  # modules saved before normalisation existed have none
             stats = state["error_stats"]
             self.error_stats.mean, self.error_stats.var = stats["mean"].numpy().copy(), stats["var"].numpy().copy()

@@ -214,6 +214,10 @@ class MADDPG:
         self.critic_optim = torch.optim.Adam(self.critics.parameters(), lr=config.lr_critic)
         # Columns of a flattened (A * D) padded observation that make the joint view O.
         self.joint_index = torch.tensor([i * D + c for i, d in enumerate(obs_dims) for c in range(d)])
+        # Agents that follow a fixed rule instead of their actor: agent -> (B, D) observations -> (B,) actions
+        # (e.g. igx_lite.evader). They act by it, and the critics' targets assume it; their own actor
+        # and critic still train, unused.
+        self.fixed: dict = {}
 
     # -- acting -------------------------------------------------------------
     @torch.no_grad()
@@ -226,7 +230,10 @@ class MADDPG:
         logits = self.actors.numpy_forward(obs)  # (A, n_actions)
         if rng is not None:
             logits = logits - np.log(rng.exponential(size=logits.shape))  # + Gumbel(0, 1) noise
-        return logits.argmax(axis=1)
+        actions = logits.argmax(axis=1)
+        for i, rule in self.fixed.items():  # a fixed agent ignores its actor (and the noise)
+            actions[i] = rule(obs[i : i + 1])[0]
+        return actions
 
     # -- learning -----------------------------------------------------------
     def joint_view(self, obs: torch.Tensor) -> torch.Tensor:
@@ -240,6 +247,9 @@ class MADDPG:
         """
         with torch.no_grad():
             next_actions = gumbel_max_onehot(self.target_actors(next_obs.transpose(0, 1)), self.generator)  # (A, B, n)
+            for i, rule in self.fixed.items():  # a fixed agent's next action is its rule's, not a target actor's
+                chosen = torch.from_numpy(np.asarray(rule(next_obs[:, i].numpy()), dtype=np.int64))
+                next_actions[i] = nn.functional.one_hot(chosen, self.n_actions).to(next_actions.dtype)
             joint = torch.cat([self.joint_view(next_obs), next_actions.transpose(0, 1).flatten(1)], dim=1)
             q_next = self.target_critics(joint.expand(self.n_agents, -1, -1)).squeeze(-1)  # (A, B)
             return rewards.T + self.config.gamma * q_next

@@ -2,7 +2,7 @@
 
     DIR/metrics.csv      one row per evaluation (returns, losses, wall time)
     DIR/checkpoint.pt    everything needed to resume (written atomically)
-    DIR/model.pt         the trained networks alone, small (written at the end)
+    DIR/model.pt         the trained policies (and curiosity modules) alone, no optimiser state
     DIR/summary.json     written last: method, seed, episodes, steps, train_seconds,
                          test returns, exploration diagnostics, the config, provenance
     DIR/tests.json       the trained policies tested in other settings (TEST_SETTINGS),
@@ -73,9 +73,10 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
 
     trainer.train(on_checkpoint=save, progress=progress)
     write_metrics(out / METRICS, trainer.metrics)  # also when a kill fell between checkpoint and metrics
-    model = {"config": config.to_dict(), "learner": trainer.learner.state_dict()}
+    # The policies (and curiosity modules) alone: no critics, targets or optimiser state.
+    model = {"config": config.to_dict(), "actors": trainer.learner.actors.state_dict()}
     if trainer.curiosity is not None:
-        model["curiosity"] = trainer.curiosity.state_dict()
+        model["curiosity"] = trainer.curiosity.state_dict(optimiser=False)
     save_checkpoint(out / MODEL, model)
     summary = {
         "method": config.method,
@@ -124,13 +125,16 @@ def evaluate_settings(out: str | Path, command: list[str] | str | None = None) -
 
 
 def load_model(out: str | Path) -> Trainer:
-    """A trainer holding the trained networks (and curiosity modules) of the finished run in ``out``;
-    no replay buffer, no archive."""
+    """A trainer holding the trained policies (and curiosity modules) of the finished run in ``out``;
+    no replay buffer, no archive (and, for runs whose model.pt keeps the policies alone, untrained critics)."""
     out = Path(out)
     config = TrainConfig.from_dict(json.loads((out / SUMMARY).read_text())["config"])
     trainer = Trainer(config)
     state = load_checkpoint(out / MODEL, config.to_dict(), normalise=TrainConfig.normalised)
-    trainer.learner.load_state_dict(state["learner"])
+    if "learner" in state:  # written before model.pt kept the policies alone: every MADDPG network
+        trainer.learner.load_state_dict(state["learner"])
+    else:
+        trainer.learner.actors.load_state_dict(state["actors"])
     if trainer.curiosity is not None:
         if "curiosity" not in state:
             raise CheckpointError(f"{out / MODEL} holds no curiosity module (written by an older version); retrain the run")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -30,6 +31,7 @@ from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
+from igx_lite.evader import evader_actions
 from igx_lite.goexplore import GoExplore, GoExploreConfig
 from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
@@ -37,10 +39,13 @@ from igx_lite.replay import ReplayBuffer
 
 EVAL_SEED = 1_000_000_000
 TEST_SEED = 2_000_000_000
-METHODS = ("maddpg", "icm", "igx")
-TEST_ACTIONS = ("greedy", "sampled")
+METHODS = ("maddpg", "icm", "igx", "ge")
 """maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er).
-igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training episode."""
+igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training episode.
+ge: MADDPG + the exploration phases, without curiosity (experiment 4's ablation)."""
+CURIOUS, EXPLORING = ("icm", "igx"), ("igx", "ge")
+TEST_ACTIONS = ("greedy", "sampled")
+PREY = ("learned", "evader")
 
 
 @dataclass(frozen=True)
@@ -48,7 +53,7 @@ class TrainConfig:
     """One training run. Defaults: the paper's experiment 1 protocol."""
 
     method: str = "maddpg"
-    """Which method trains: "maddpg", "icm" or "igx" (see METHODS)."""
+    """Which method trains: "maddpg", "icm", "igx" or "ge" (see METHODS)."""
     episodes: int = 500
     """Training episodes (paper, experiment 1: 500)."""
     seed: int = 0
@@ -72,6 +77,10 @@ class TrainConfig:
     """The test's view radius: "train" (the game's own, the training observations), a number, or
     None / "none" (full observability). The paper tests "in the prey-predator environment (different
     setting from the training)" (notebook 04, interpretation 2)."""
+    prey: str = "learned"
+    """"learned": the prey learns with MADDPG, as in the paper; "evader": the prey follows the fixed
+    rule of igx_lite.evader (flee the nearest predator it sees, steer back near the border) and
+    only the predators learn (notebook 07, experiment 4)."""
     test_actions: str = "greedy"
     """The test's actions: "greedy" (argmax of each policy) or "sampled" (a sample of each policy,
     as in training; drawn from a generator seeded by the run seed)."""
@@ -101,6 +110,8 @@ class TrainConfig:
                 raise ConfigError(f"test_view_radius = {radius!r} is not allowed: expected a positive finite number, "
                                   "None / 'none' (full observability) or 'train' (the game's own)") from None
             object.__setattr__(self, "test_view_radius", float(radius))
+        if self.prey not in PREY:
+            raise ConfigError(f"prey = {self.prey!r} is not allowed: expected one of {', '.join(PREY)}")
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         if self.checkpoint_every % self.eval_every:
@@ -138,10 +149,13 @@ class Trainer:
         self.eval_game = TagGame(config.game)  # evaluation never disturbs the training game
         A, D = self.game.n_agents, self.game.max_obs_dim
         self.learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
+        if config.prey == "evader":  # every prey follows the fixed rule; only the predators learn
+            rule = partial(evader_actions, n_predators=config.game.n_predators, n_landmarks=config.game.n_landmarks)
+            self.learner.fixed = {i: rule for i in range(self.game.n_predators, A)}
         self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
-                          if config.method != "maddpg" else None)
+                          if config.method in CURIOUS else None)
         self.explorer = (GoExplore(config.game, A, config.goexplore, seed=config.seed)
-                         if config.method == "igx" else None)
+                         if config.method in EXPLORING else None)
         per_episode = config.game.max_steps + (config.goexplore.explore_steps if self.explorer else 0)
         capacity = min(config.maddpg.buffer_size, config.episodes * per_episode)
         if capacity < config.maddpg.warmup:
