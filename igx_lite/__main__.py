@@ -83,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--test-view-radius", default="train", metavar="RADIUS",
                        help=TRAIN_DOCS["test_view_radius"] + " (default: %(default)s)")
     train.add_argument("--prey", default="learned", choices=list(PREY), help=TRAIN_DOCS["prey"] + " (default: %(default)s)")
+    train.add_argument("--prey-model", default=None, metavar="MODEL", help=TRAIN_DOCS["prey_model"])
     train.add_argument("--test-actions", default="greedy", choices=list(TEST_ACTIONS),
                        help=TRAIN_DOCS["test_actions"] + " (default: %(default)s)")
     add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
@@ -135,6 +136,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             test_view_radius=radius,
             test_actions=args.test_actions,
             prey=args.prey,
+            prey_model=args.prey_model,
             **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
         )
         summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)

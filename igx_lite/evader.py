@@ -40,3 +40,25 @@ def evader_actions(obs: np.ndarray, n_predators: int, n_landmarks: int, border: 
     direction = away + home  # (B, 2)
     scores = direction @ MOVES[1:].T  # (B, 4): how well each move follows the direction
     return np.where(np.abs(direction).sum(axis=1) > 0, 1 + scores.argmax(axis=1), 0)
+
+
+class FrozenPolicy:
+    """A trained agent's greedy policy, frozen: the actor of agent ``agent`` in a run's ``model.pt``
+    (either format), as a rule ``(B, D) observations -> (B,) actions``."""
+
+    def __init__(self, path: str, agent: int) -> None:
+        import torch
+
+        state = torch.load(path, weights_only=True)
+        actors = state["actors"] if "actors" in state else state["learner"]["actors"]
+        n = len([k for k in actors if k.startswith("weights.")])
+        self.layers = [(actors[f"weights.{k}"][agent].double().numpy(), actors[f"biases.{k}"][agent].double().numpy())
+                       for k in range(n)]  # each (in, out), (out,) or (1, out)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        for k, (w, b) in enumerate(self.layers):
+            x = x @ w + b.reshape(1, -1)
+            if k < len(self.layers) - 1:
+                x = np.maximum(x, 0.0)
+        return x.argmax(axis=1)

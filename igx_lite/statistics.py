@@ -43,3 +43,73 @@ def compare_seeds(a, b, alpha: float = 0.05, power: float = 0.8) -> dict:
     return {"mean_a": float(a.mean()), "mean_b": float(b.mean()), "difference": float(a.mean() - b.mean()),
             "p": float(test.pvalue), "pooled_sd": pooled,
             "detectable": smallest_detectable_difference(pooled, len(a), len(b), alpha, power)}
+
+
+# -- experiment 4: aggregate measures with their uncertainty (Agarwal et al. 2021, one task) -------------
+def iqm(x) -> float:
+    """The interquartile mean: the mean of the middle 50% of the values (scipy's 25% trimmed mean)."""
+    return float(stats.trim_mean(np.asarray(x, dtype=float), 0.25))
+
+
+def bootstrap_ci(statistic, *samples, seed: int = 0, resamples: int = 10_000) -> tuple[float, float]:
+    """A 95% percentile bootstrap interval of ``statistic(*samples)``, each sample resampled on its own
+    (with one task, rliable's stratified bootstrap is this one), from ``scipy.stats.bootstrap``."""
+    samples = tuple(np.asarray(s, dtype=float) for s in samples)
+    if any(len(s) < 2 for s in samples) or all(np.ptp(s) == 0 for s in samples):
+        value = float(statistic(*samples))
+        return value, value
+    result = stats.bootstrap(samples, statistic, n_resamples=resamples, confidence_level=0.95, method="percentile",
+                             vectorized=False, paired=False, rng=np.random.default_rng(seed))
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def probability_of_improvement(x, y) -> float:
+    """P(X > Y) + P(X = Y) / 2 for a random seed of each arm: the Mann-Whitney U statistic over n m
+    (Agarwal et al. 2021's probability of improvement, for one task)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return float(stats.mannwhitneyu(x, y).statistic / (len(x) * len(y)))
+
+
+def analyse_exp4(measures: dict, primary: tuple, secondary: tuple, alpha: float = 0.05) -> dict:
+    """Per arm: mean, IQM with its bootstrap interval, AUC and first reliable catch; the primary comparison
+    (Welch, with the probability of improvement and the smallest detectable difference) and the
+    secondary ones, Holm-corrected together (statsmodels.stats.multitest)."""
+    from statsmodels.stats.multitest import multipletests
+
+    def values(label, key):
+        return [m[key] for m in measures[label]]
+
+    arms = {}
+    for label, runs in measures.items():
+        if not runs:
+            continue
+        x = values(label, "test_contacts")
+        arms[label] = {"n": len(x), "mean": float(np.mean(x)), "iqm": iqm(x), "iqm_ci": bootstrap_ci(iqm, x),
+                       "auc_mean": float(np.mean(values(label, "auc"))),
+                       "first_catch_median": float(np.median(values(label, "first_reliable_catch")))}
+
+    def compare(a, b, key):
+        va, vb = values(a, key), values(b, key)
+        if len(va) < 2 or len(vb) < 2:
+            nan = float("nan")
+            return {"a": a, "b": b, "measure": key, "difference": nan, "p": nan, "detectable": nan, "n": [len(va), len(vb)]}
+        c = compare_seeds(va, vb, alpha)
+        return {"a": a, "b": b, "measure": key, "difference": c["difference"], "p": c["p"],
+                "detectable": c["detectable"], "n": [len(va), len(vb)]}
+
+    p = compare(*primary, "test_contacts")
+    x, y = values(primary[0], "test_contacts"), values(primary[1], "test_contacts")
+    p["poi"] = probability_of_improvement(x, y) if x and y else float("nan")
+    p["poi_ci"] = bootstrap_ci(probability_of_improvement, x, y) if len(x) > 1 and len(y) > 1 else (p["poi"], p["poi"])
+    p["verdict"] = ("no data" if not np.isfinite(p["p"]) else
+                    ("HELPS" if p["difference"] > 0 else "HURTS") if p["p"] < alpha else
+                    f"NO DETECTABLE EFFECT (detectable at this power: {p['detectable']:.2f} catches per episode)")
+    rest = [compare(a, b, key) for a, b, key in secondary]
+    ps = [r["p"] for r in rest]
+    finite = [k for k, v in enumerate(ps) if np.isfinite(v)]
+    holm = multipletests([ps[k] for k in finite], alpha=alpha, method="holm")[1] if finite else []
+    for r in rest:
+        r["p_holm"] = float("nan")
+    for k, v in zip(finite, holm):
+        rest[k]["p_holm"] = float(v)
+    return {"arms": arms, "primary": p, "secondary": rest}

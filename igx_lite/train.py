@@ -31,7 +31,7 @@ from igx_lite.checkpoint import load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
-from igx_lite.evader import evader_actions
+from igx_lite.evader import FrozenPolicy, evader_actions
 from igx_lite.goexplore import GoExplore, GoExploreConfig
 from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
@@ -45,7 +45,8 @@ igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training 
 ge: MADDPG + the exploration phases, without curiosity (experiment 4's ablation)."""
 CURIOUS, EXPLORING = ("icm", "igx"), ("igx", "ge")
 TEST_ACTIONS = ("greedy", "sampled")
-PREY = ("learned", "evader")
+PREY = ("learned", "evader", "frozen")
+ROOT = Path(__file__).resolve().parent.parent  # the repository: relative prey_model paths start here
 
 
 @dataclass(frozen=True)
@@ -79,8 +80,11 @@ class TrainConfig:
     setting from the training)" (notebook 04, interpretation 2)."""
     prey: str = "learned"
     """"learned": the prey learns with MADDPG, as in the paper; "evader": the prey follows the fixed
-    rule of igx_lite.evader (flee the nearest predator it sees, steer back near the border) and
-    only the predators learn (notebook 07, experiment 4)."""
+    rule of igx_lite.evader (flee the nearest predator it sees, steer back near the border);
+    "frozen": the prey plays the greedy policy of a trained prey (prey_model), frozen. With
+    "evader" or "frozen" only the predators learn (notebook 07, experiment 4)."""
+    prey_model: str | None = None
+    """With prey = "frozen": the model.pt whose prey's actor plays (relative paths: from the repository)."""
     test_actions: str = "greedy"
     """The test's actions: "greedy" (argmax of each policy) or "sampled" (a sample of each policy,
     as in training; drawn from a generator seeded by the run seed)."""
@@ -112,6 +116,12 @@ class TrainConfig:
             object.__setattr__(self, "test_view_radius", float(radius))
         if self.prey not in PREY:
             raise ConfigError(f"prey = {self.prey!r} is not allowed: expected one of {', '.join(PREY)}")
+        if (self.prey == "frozen") != (self.prey_model is not None):
+            raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed with prey = {self.prey!r}: "
+                              "give a model.pt exactly when prey = 'frozen'")
+        if self.prey_model is not None and not (ROOT / self.prey_model).is_file():
+            raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed: no such file (relative paths "
+                              f"start at {ROOT})")
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         if self.checkpoint_every % self.eval_every:
@@ -152,6 +162,8 @@ class Trainer:
         if config.prey == "evader":  # every prey follows the fixed rule; only the predators learn
             rule = partial(evader_actions, n_predators=config.game.n_predators, n_landmarks=config.game.n_landmarks)
             self.learner.fixed = {i: rule for i in range(self.game.n_predators, A)}
+        elif config.prey == "frozen":  # every prey plays a trained prey's greedy policy, frozen
+            self.learner.fixed = {i: FrozenPolicy(str(ROOT / config.prey_model), i) for i in range(self.game.n_predators, A)}
         self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
                           if config.method in CURIOUS else None)
         self.explorer = (GoExplore(config.game, A, config.goexplore, seed=config.seed)

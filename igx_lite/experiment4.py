@@ -1,0 +1,188 @@
+"""Experiment 4: does exploration help the predators find their sparse reward? (notebook 07)
+
+The paper's question, asked so that an experiment can answer it. Only the predators learn;
+the prey is the fixed evader of ``igx_lite.evader``, so every difference in catches is the
+predators' own. Five arms, each ``SEEDS`` seeds of ``EPISODES`` episodes of 100 steps in the
+default regime, the paper's game (view radius 0.5, its rewards):
+
+    MADDPG                   plain MADDPG
+    ICM (live)               + a curiosity module per agent, the live scale (LIVE_ICM)
+    Go-Explore (live)        + the live exploration phases (LIVE_GOEXPLORE), no curiosity
+    I-Go-Explore (live)      both: the method, with settings that reach the game
+    I-Go-Explore (paper)     both, with the paper's protocol settings
+
+Endpoint: catches (predator-prey contacts) per test episode against the evader, on the 100
+held-out test episodes. The design, the one primary comparison and the tests are in notebook 07,
+written before any run of this experiment existed; this module only runs and tabulates.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from igx_lite.env import CATCH_REWARD, GameConfig
+from igx_lite.experiments import regime_configs
+from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.goexplore import GoExploreConfig
+from igx_lite.icm import ICMConfig
+from igx_lite.runner import RunSpec, run_all
+from igx_lite.runs import SUMMARY
+from igx_lite.train import CURIOUS, EXPLORING, TrainConfig
+
+EPISODES = 2000
+"""Training episodes per run: a budget in which plain MADDPG's predators learn to catch (notebook 07)."""
+SEEDS = 30
+"""Seeds per arm (run seeds 0..29)."""
+EVAL_EVERY = 20
+"""Training episodes between evaluations (5 greedy episodes on the fixed evaluation seeds)."""
+TEST_EPISODES = 100
+EXPLORE_STEPS = 50
+"""Exploration steps after every episode, the paper's experiment 1."""
+RELIABLE = 1.0
+"""A catch is *reliable* from the first evaluation after which the mean of the next RELIABLE_WINDOW
+evaluations is at least RELIABLE contacts per episode."""
+RELIABLE_WINDOW = 5
+
+
+@dataclass(frozen=True)
+class Arm:
+    label: str
+    folder: str
+    method: str
+    live: bool
+
+
+ARMS = (
+    Arm("MADDPG", "maddpg", "maddpg", False),
+    Arm("ICM (live)", "icm_live", "icm", True),
+    Arm("Go-Explore (live)", "ge_live", "ge", True),
+    Arm("I-Go-Explore (live)", "igx_live", "igx", True),
+    Arm("I-Go-Explore (paper)", "igx_paper", "igx", False),
+)
+PRIMARY = ("I-Go-Explore (live)", "MADDPG")
+"""The one primary comparison, named in advance: Welch's two-sided t-test on the endpoint, alpha 0.05."""
+SECONDARY = (
+    ("ICM (live)", "MADDPG", "test_contacts"),
+    ("Go-Explore (live)", "MADDPG", "test_contacts"),
+    ("I-Go-Explore (paper)", "MADDPG", "test_contacts"),
+    ("I-Go-Explore (live)", "I-Go-Explore (paper)", "test_contacts"),
+    ("I-Go-Explore (live)", "MADDPG", "auc"),
+    ("I-Go-Explore (live)", "MADDPG", "first_reliable_catch"),
+)
+"""The secondary comparisons (Welch, Holm-corrected together): (arm a, arm b, measure)."""
+SECONDS_PER_RUN = {"maddpg": 60, "icm": 85, "ge": 95, "igx": 115}
+"""Rough single-core seconds per run of EPISODES episodes (Intel Xeon), for the up-front estimate."""
+
+
+def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
+    """The training run of ``arm`` with run seed ``seed``."""
+    maddpg, icm, goexplore = regime_configs("live" if arm.live else "default")
+    return TrainConfig(
+        method=arm.method, episodes=episodes, seed=seed, game=GameConfig(max_steps=100), maddpg=maddpg,
+        icm=icm if arm.method in CURIOUS else ICMConfig(),
+        goexplore=replace(goexplore, explore_steps=EXPLORE_STEPS) if arm.method in EXPLORING else GoExploreConfig(),
+        prey="evader", eval_every=EVAL_EVERY, checkpoint_every=5 * EVAL_EVERY, test_episodes=TEST_EPISODES)
+
+
+def exp4_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSpec]:
+    """Every run, seed by seed (a sweep stopped early still compares every arm)."""
+    from igx_lite.reproduce import smoke_config
+
+    command = f"python -m igx_lite reproduce exp4 --seeds {seeds}" + (" --smoke" if smoke else "")
+    specs = []
+    for seed in range(seeds):
+        for arm in ARMS:
+            config = arm_config(arm, seed)
+            config = smoke_config(config) if smoke else config
+            specs.append(RunSpec(config, out / "exp4" / arm.folder / f"seed_{seed}", command))
+    return specs
+
+
+def estimate_seconds(specs: list[RunSpec], workers: int) -> float:
+    """Wall seconds the unfinished runs should take on ``workers`` cores (from SECONDS_PER_RUN)."""
+    todo = [s for s in specs if not (s.out / SUMMARY).exists()]
+    scale = [s.config.episodes / EPISODES for s in todo]
+    return sum(SECONDS_PER_RUN[s.config.method] * k for s, k in zip(todo, scale)) / max(workers, 1)
+
+
+def first_reliable_catch(episodes: np.ndarray, contacts: np.ndarray, budget: int) -> float:
+    """The training episode of the first evaluation from which the next RELIABLE_WINDOW evaluations
+    average at least RELIABLE contacts; ``budget`` (the run's length) when there is none."""
+    for k in range(len(contacts) - RELIABLE_WINDOW + 1):
+        if contacts[k : k + RELIABLE_WINDOW].mean() >= RELIABLE:
+            return float(episodes[k])
+    return float(budget)
+
+
+def run_measures(folder: Path) -> dict:
+    """One finished run: the endpoint and the secondary measures, from its summary and metrics."""
+    from igx_lite.reproduce import read_metrics
+
+    summary = json.loads((folder / SUMMARY).read_text())
+    rows = read_metrics(folder)
+    episodes = np.array([r["episode"] for r in rows])
+    contacts = np.array([r["eval_contacts"] for r in rows])
+    return {
+        "seed": summary["seed"],
+        "test_contacts": summary["test"]["contacts_per_episode"],
+        "auc": float(contacts.mean()),  # the area under the evaluation curve, per episode of training
+        "first_reliable_catch": first_reliable_catch(episodes, contacts, summary["episodes"]),
+        "train_seconds": summary["train_seconds"],
+        "curve": contacts.tolist(),
+        "curve_episodes": episodes.tolist(),
+    }
+
+
+def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
+                   progress: bool = True) -> dict:
+    """Run every run of experiment 4 that ``out/exp4`` lacks, then write its results (results.json/.md)."""
+    from igx_lite.statistics import analyse_exp4
+
+    out = Path(out)
+    specs = exp4_specs(out, seeds, smoke)
+    left = estimate_seconds(specs, workers)
+    todo = sum(not (s.out / SUMMARY).exists() for s in specs)
+    print(f"experiment 4: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds), {todo} to train: "
+          f"about {left / 60:.0f} minutes on {workers} worker{'s' * (workers != 1)}"
+          + ("" if not todo else "; stop at will, it resumes run by run"))
+    start = time.perf_counter()
+    run_all(specs, workers=workers, progress=progress)
+    measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
+    analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
+    record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,
+              "arms": {arm.label: arm.folder for arm in ARMS}, "measures": measures, "analysis": analysis,
+              "sweep_seconds": round(time.perf_counter() - start, 1),
+              "provenance": provenance(specs[0].command)}
+    folder = out / "exp4"
+    atomic_write_json(folder / "results.json", record)
+    text = format_exp4(record)
+    atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+    print(text)
+    return record
+
+
+def format_exp4(record: dict) -> str:
+    """The tables of experiment 4, as results.md holds them."""
+    a = record["analysis"]
+    lines = [f"exp4: catches per test episode against the evader ({record['seeds']} seeds per arm, "
+             f"{record['episodes']} episodes per run){' (smoke)' if record['smoke'] else ''}",
+             f"  {'arm':22s} {'seeds':>5s} {'mean':>7s} {'IQM [95% bootstrap CI]':>26s} {'AUC':>6s} "
+             f"{'first reliable catch':>21s}"]
+    for label, s in a["arms"].items():
+        lines.append(f"  {label:22s} {s['n']:5d} {s['mean']:7.2f} {s['iqm']:8.2f} [{s['iqm_ci'][0]:6.2f}, {s['iqm_ci'][1]:6.2f}]"
+                     f" {s['auc_mean']:6.2f} {s['first_catch_median']:21.0f}")
+    p = a["primary"]
+    lines += ["", f"primary: {p['a']} vs {p['b']}: difference {p['difference']:+.2f} catches per episode, "
+              f"Welch p = {p['p']:.4f}; probability of improvement {p['poi']:.2f} [{p['poi_ci'][0]:.2f}, {p['poi_ci'][1]:.2f}]; "
+              f"detectable with 80% power: {p['detectable']:.2f}; verdict: {p['verdict']}",
+              "secondary (Holm-corrected):"]
+    for s in a["secondary"]:
+        lines.append(f"  {s['a']} vs {s['b']} on {s['measure']}: difference {s['difference']:+.2f}, "
+                     f"p = {s['p']:.4f}, Holm p = {s['p_holm']:.4f}; detectable {s['detectable']:.2f}")
+    return "\n".join(lines)
