@@ -28,7 +28,7 @@ def positive_int(text: str) -> int:
 
 
 def reproduce_target(text: str) -> str:
-    allowed = ["all", "baseline", "pilot", *EXPERIMENTS]
+    allowed = ["all", "baseline", "pilot", *EXPERIMENTS, "exp4"]
     if text not in allowed:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
     return text
@@ -99,9 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
         "'baseline' writes the random-play baselines.",
     )
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
-                       help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2, exp3, or pilot "
+                       help="all (the default: exp1 exp2 exp3, exp4 and the baseline), baseline, exp1, exp2, exp3, "
+                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), or pilot "
                        "(the live preset's curiosity scale, chosen on pilot seeds)")
-    repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
+    repro.add_argument("--seeds", type=positive_int, default=None,
+                       help="seeds per run group (default: 5; exp4: 30)")
     repro.add_argument("--preset", choices=list(REGIMES), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
@@ -185,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         from igx_lite.runs import RunFolderError
 
         out = args.out or ("runs/smoke" if args.smoke else "data")
+        args.seeds_given = args.seeds is not None
+        args.seeds = 5 if args.seeds is None else args.seeds
         what = set(args.what) or {"all"}
         names = [n for n in EXPERIMENTS if n in what or "all" in what]
         try:
@@ -196,6 +200,11 @@ def main(argv: list[str] | None = None) -> int:
                 reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
             if names:
                 reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+            if "exp4" in what or "all" in what:
+                from igx_lite.experiment4 import SEEDS, reproduce_exp4
+
+                seeds = args.seeds if "exp4" in what and args.seeds_given else SEEDS
+                reproduce_exp4(out=out, seeds=2 if args.smoke else seeds, workers=args.workers, smoke=args.smoke)
         except (ConfigError, RunFolderError, CheckpointError) as err:
             parser.exit(2, f"{parser.prog}: error: {err}\n")
     return 0

@@ -1,8 +1,8 @@
 """Experiment 4: does exploration help the predators find their sparse reward? (notebook 07)
 
 The paper's question, asked so that an experiment can answer it. Only the predators learn;
-the prey is the fixed evader of ``igx_lite.evader``, so every difference in catches is the
-predators' own. Five arms, each ``SEEDS`` seeds of ``EPISODES`` episodes of 100 steps in the
+the prey is frozen (the greedy policy of the prey that plain MADDPG trained in experiment 1, seed
+0: ``PREY_MODEL``), so every difference in catches is the predators' own. Five arms, each ``SEEDS`` seeds of ``EPISODES`` episodes of 100 steps in the
 default regime, the paper's game (view radius 0.5, its rewards):
 
     MADDPG                   plain MADDPG
@@ -11,7 +11,7 @@ default regime, the paper's game (view radius 0.5, its rewards):
     I-Go-Explore (live)      both: the method, with settings that reach the game
     I-Go-Explore (paper)     both, with the paper's protocol settings
 
-Endpoint: catches (predator-prey contacts) per test episode against the evader, on the 100
+Endpoint: catches (predator-prey contacts) per test episode against the frozen prey, on the 100
 held-out test episodes. The design, the one primary comparison and the tests are in notebook 07,
 written before any run of this experiment existed; this module only runs and tabulates.
 """
@@ -36,7 +36,10 @@ from igx_lite.runs import SUMMARY
 from igx_lite.train import CURIOUS, EXPLORING, TrainConfig
 
 EPISODES = 2000
-"""Training episodes per run: a budget in which plain MADDPG's predators learn to catch (notebook 07)."""
+"""Training episodes per run: a budget in which plain MADDPG's predators learn to catch the frozen prey
+(pilot seeds 900 and 901, notebook 07)."""
+PREY_MODEL = "data/default/long_maddpg/seed_0/model.pt"
+"""The frozen prey: experiment 1's plain MADDPG prey, seed 0 (it keeps inside the arena)."""
 SEEDS = 30
 """Seeds per arm (run seeds 0..29)."""
 EVAL_EVERY = 20
@@ -76,7 +79,7 @@ SECONDARY = (
     ("I-Go-Explore (live)", "MADDPG", "first_reliable_catch"),
 )
 """The secondary comparisons (Welch, Holm-corrected together): (arm a, arm b, measure)."""
-SECONDS_PER_RUN = {"maddpg": 60, "icm": 85, "ge": 95, "igx": 115}
+SECONDS_PER_RUN = {"maddpg": 95, "icm": 120, "ge": 130, "igx": 150}
 """Rough single-core seconds per run of EPISODES episodes (Intel Xeon), for the up-front estimate."""
 
 
@@ -87,7 +90,7 @@ def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
         method=arm.method, episodes=episodes, seed=seed, game=GameConfig(max_steps=100), maddpg=maddpg,
         icm=icm if arm.method in CURIOUS else ICMConfig(),
         goexplore=replace(goexplore, explore_steps=EXPLORE_STEPS) if arm.method in EXPLORING else GoExploreConfig(),
-        prey="evader", eval_every=EVAL_EVERY, checkpoint_every=5 * EVAL_EVERY, test_episodes=TEST_EPISODES)
+        prey="frozen", prey_model=PREY_MODEL, eval_every=EVAL_EVERY, checkpoint_every=5 * EVAL_EVERY, test_episodes=TEST_EPISODES)
 
 
 def exp4_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSpec]:
@@ -170,7 +173,7 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
 def format_exp4(record: dict) -> str:
     """The tables of experiment 4, as results.md holds them."""
     a = record["analysis"]
-    lines = [f"exp4: catches per test episode against the evader ({record['seeds']} seeds per arm, "
+    lines = [f"exp4: catches per test episode against the frozen prey ({record['seeds']} seeds per arm, "
              f"{record['episodes']} episodes per run){' (smoke)' if record['smoke'] else ''}",
              f"  {'arm':22s} {'seeds':>5s} {'mean':>7s} {'IQM [95% bootstrap CI]':>26s} {'AUC':>6s} "
              f"{'first reliable catch':>21s}"]

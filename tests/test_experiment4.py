@@ -1,0 +1,41 @@
+"""Experiment 4 end to end in smoke mode, and its measures."""
+
+import json
+
+import numpy as np
+
+from igx_lite.evader import FrozenPolicy
+from igx_lite.experiment4 import ARMS, PREY_MODEL, arm_config, first_reliable_catch, reproduce_exp4
+from igx_lite.train import ROOT, Trainer
+
+
+def test_every_arm_trains_only_the_predators_against_the_same_frozen_prey():
+    configs = {arm.label: arm_config(arm, seed=3) for arm in ARMS}
+    assert {c.prey for c in configs.values()} == {"frozen"} and {c.prey_model for c in configs.values()} == {PREY_MODEL}
+    assert configs["I-Go-Explore (live)"].goexplore.arena_only and not configs["I-Go-Explore (paper)"].goexplore.arena_only
+    assert configs["ICM (live)"].icm.normalise and configs["Go-Explore (live)"].method == "ge"
+    t = Trainer(configs["MADDPG"])
+    rule = FrozenPolicy(str(ROOT / PREY_MODEL), 3)
+    obs = t.game.reset(seed=5)
+    for _ in range(10):
+        a = t.learner.act(obs, t.act_rng)
+        assert a[3] == rule(obs[3:4])[0]  # the prey's action is the frozen policy's, sampling or not
+        obs, _, _ = t.game.step(a)
+
+
+def test_the_first_reliable_catch_is_the_start_of_the_first_good_window_or_the_budget():
+    episodes = np.arange(20, 220, 20)
+    contacts = np.array([0, 0, 2, 0, 0, 1, 1, 1, 1, 1.5])  # one lucky evaluation is not reliable
+    assert first_reliable_catch(episodes, contacts, 200) == 120.0  # evaluations 6-10 average >= 1
+    assert first_reliable_catch(episodes, np.zeros(10), 200) == 200.0
+
+
+def test_a_smoke_sweep_of_experiment_4_writes_its_runs_tables_and_verdict(tmp_path, capsys):
+    record = reproduce_exp4(out=tmp_path, seeds=2, workers=2, smoke=True, progress=False)
+    assert set(record["measures"]) == {arm.label for arm in ARMS}
+    assert all(len(m) == 2 for m in record["measures"].values())
+    stored = json.loads((tmp_path / "exp4" / "results.json").read_text())
+    assert stored["analysis"]["primary"]["a"] == "I-Go-Explore (live)" and len(stored["analysis"]["secondary"]) == 6
+    text = (tmp_path / "exp4" / "results.md").read_text()
+    assert "primary: I-Go-Explore (live) vs MADDPG" in text and "Holm" in text
+    assert "experiment 4: 10 runs" in capsys.readouterr().out  # the up-front estimate
