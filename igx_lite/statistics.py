@@ -19,7 +19,9 @@ def power_two_sample(difference: float, sd: float, n_a: int, n_b: int, alpha: fl
     df = n_a + n_b - 2
     nc = difference / (sd * math.sqrt(1 / n_a + 1 / n_b))
     critical = stats.t.ppf(1 - alpha / 2, df)
-    return float(stats.nct.sf(critical, df, nc) + stats.nct.cdf(-critical, df, nc))
+    # P(T > c) + P(T < -c) under noncentrality nc; P(T < -c | nc) is P(T > c | -nc), which scipy
+    # evaluates where its cdf far in a tail returns NaN.
+    return float(stats.nct.sf(critical, df, nc) + stats.nct.sf(critical, df, -nc))
 
 
 def smallest_detectable_difference(sd: float, n_a: int, n_b: int, alpha: float = 0.05, power: float = 0.8) -> float:
