@@ -44,13 +44,15 @@ def load_checkpoint(path: str | Path, config: dict, normalise=None) -> dict:
     if state.get("version") != VERSION:
         raise CheckpointError(f"{path} has checkpoint version {state.get('version')}; this kit reads {VERSION}")
     stored = state.get("config", {})
+    if not isinstance(stored, dict):
+        raise CheckpointError(f"{path} holds no run config; delete it to train the run again from the start")
     if normalise is not None and isinstance(stored, dict):
         try:
             stored = normalise(stored)
         except (TypeError, ValueError):
             pass  # reported as a difference below
     if stored != config:
-        diff = sorted(_differences(stored, config))
+        diff = sorted(config_differences(stored, config))
         raise CheckpointError(
             f"{path} belongs to a run with another configuration; differing fields: {', '.join(diff)}. "
             "Resume with the same options, or train into a new --out folder."
@@ -58,12 +60,13 @@ def load_checkpoint(path: str | Path, config: dict, normalise=None) -> dict:
     return state
 
 
-def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+def config_differences(a: dict, b: dict, where: str = "in the checkpoint", prefix: str = "") -> list[str]:
+    """The fields where config dicts ``a`` (stored ``where``) and ``b`` (now) differ, as text."""
     out = []
     for key in sorted(set(a) | set(b)):
         x, y = a.get(key), b.get(key)
         if isinstance(x, dict) and isinstance(y, dict):
-            out += _differences(x, y, f"{prefix}{key}.")
+            out += config_differences(x, y, where, f"{prefix}{key}.")
         elif x != y:
-            out.append(f"{prefix}{key} ({x!r} in the checkpoint, {y!r} now)")
+            out.append(f"{prefix}{key} ({x!r} {where}, {y!r} now)")
     return out

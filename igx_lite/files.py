@@ -1,4 +1,8 @@
-"""File plumbing: atomic writes and provenance, so nothing half-written looks complete."""
+"""File plumbing: atomic writes, checked reads and provenance, so nothing half-written looks complete.
+
+Every problem with a file or folder is a :class:`FileError` whose message names the file, says
+what is wrong with it and what to do; the command line prints it as one line.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,17 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+TEMPORARY_SUFFIX = ".tmp"
+"""Temporary files are ``.<name>.<random>.tmp`` beside their final name (:func:`atomic_write_bytes`)."""
+
+
+class FileError(RuntimeError):
+    """A file or folder that cannot be read or written as it is; the message says which and what to do."""
+
+
+class WriteError(FileError):
+    """A write that failed (disk full, file too large, no permission); the previous file is kept."""
+
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)  # reading the umask means setting it; put it back at once
@@ -22,15 +37,24 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     A crash leaves either the old file or the new one, never a partial one.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX)
+    except OSError as err:
+        raise WriteError(f"cannot write {path}: {err.strerror or err}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        if os.path.getsize(tmp) != len(data):  # checked before it takes the final name
+            raise OSError(f"{os.path.getsize(tmp)} of {len(data)} bytes written")
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone
         os.replace(tmp, path)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        raise WriteError(f"writing {path} failed ({err.strerror or err}); "
+                         f"{'the previous file is kept' if path.exists() else 'nothing was written'}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -39,6 +63,55 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+def read_json(path: str | Path, kind: type = dict, remedy: str = "delete it, or choose another folder") -> Any:
+    """The JSON value in ``path``, checked to be a ``kind``; a :class:`FileError` saying ``remedy`` if not."""
+    path = Path(path)
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as err:
+        raise FileError(f"cannot read {path}: {err.strerror or err}") from None
+    except (UnicodeDecodeError, ValueError) as err:  # JSONDecodeError is a ValueError
+        raise FileError(f"{path} is not a readable JSON file ({err}): {remedy}") from None
+    if not isinstance(value, kind):
+        raise FileError(f"{path} holds a JSON {type(value).__name__}, expected a {kind.__name__}: {remedy}")
+    return value
+
+
+def check_output_folder(path: str | Path, option: str = "--out") -> None:
+    """Check that ``path`` is, or can become, a folder this process can write into, before any work.
+
+    A :class:`FileError` names ``option`` and the obstacle: a file in the way, or a folder without
+    write permission (tried with a temporary file, which also catches read-only file systems).
+    """
+    path = Path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        if existing.is_symlink():
+            raise FileError(f"{option} {path}: {existing} is a broken link; remove it or choose another folder")
+        existing = existing.parent
+    if not existing.is_dir():
+        where = "is a file" if existing == path else f"lies under {existing}, which is a file"
+        raise FileError(f"{option} {path} {where}; expected a folder: choose another {option}")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise FileError(f"{option} {path}: cannot write into {existing} ({err.strerror or err}); "
+                        f"choose another {option} or fix its permissions") from None
+
+
+def remove_temporaries(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that writes into ``folder`` left when a process was killed mid-write.
+
+    Call it only while holding the folder's lock (``igx_lite.locks``): then no write is in flight.
+    """
+    folder = Path(folder)
+    stale = [p for p in folder.glob(f".*{TEMPORARY_SUFFIX}") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 def cpu_model() -> str:

@@ -20,6 +20,7 @@ game there, and how often the cell was seen and chosen.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +31,11 @@ from igx_lite.rollout import replay
 DRIVERS = ("round_robin", "prey", "random")
 POLICIES = ("random", "policy", "driver_random")
 RETURNS = ("restore", "replay")
+MAX_SELECTION_POWER = 50.0
+"""Above it, 1 / (chosen + 1) ** power underflows to zero for every cell once each has been chosen
+a few hundred thousand times (a float's smallest value is about 1e-308), leaving nothing to select."""
+MIN_CELL_SIZE = 1e-6
+"""Below it, a position far outside the arena no longer has an integer cell."""
 
 
 @dataclass(frozen=True)
@@ -68,10 +74,11 @@ class GoExploreConfig:
     def __post_init__(self) -> None:
         if isinstance(self.explore_steps, bool) or not isinstance(self.explore_steps, int) or self.explore_steps < 1:
             raise ConfigError(f"explore_steps = {self.explore_steps!r} is not allowed: expected an integer >= 1")
-        if not self.cell_size > 0:
-            raise ConfigError(f"cell_size = {self.cell_size!r} is not allowed: expected a number > 0")
-        if not self.selection_power >= 0:
-            raise ConfigError(f"selection_power = {self.selection_power!r} is not allowed: expected >= 0")
+        if not (math.isfinite(self.cell_size) and self.cell_size >= MIN_CELL_SIZE):
+            raise ConfigError(f"cell_size = {self.cell_size!r} is not allowed: expected a finite number >= {MIN_CELL_SIZE:g}")
+        if not 0 <= self.selection_power <= MAX_SELECTION_POWER:
+            raise ConfigError(f"selection_power = {self.selection_power!r} is not allowed: "
+                              f"expected 0 <= selection_power <= {MAX_SELECTION_POWER:g}")
         if not 0 <= self.repeat_prob < 1:
             raise ConfigError(f"repeat_prob = {self.repeat_prob!r} is not allowed: expected 0 <= repeat_prob < 1")
         for name, allowed in (("explore_policy", POLICIES), ("driver", DRIVERS), ("return_by", RETURNS)):

@@ -31,6 +31,8 @@ from igx_lite.env import ConfigError
 from igx_lite.maddpg import StackedMLP, clip_grad_norm_per_agent
 
 TARGETS = ("observation", "encoding")
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+"""The largest reward_clip the module's float32 rewards can be clipped to."""
 
 
 @dataclass(frozen=True)
@@ -75,8 +77,9 @@ class ICMConfig:
         for name in ("eta", "lr", "grad_clip"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")
-        if self.reward_clip is not None and not self.reward_clip > 0:
-            raise ConfigError(f"reward_clip = {self.reward_clip!r} is not allowed: expected a number > 0 or None")
+        if self.reward_clip is not None and not 0 < self.reward_clip <= FLOAT32_MAX:
+            raise ConfigError(f"reward_clip = {self.reward_clip!r} is not allowed: "
+                              f"expected 0 < reward_clip <= {FLOAT32_MAX:.4g}, or None")
 
 
 class NonFiniteError(FloatingPointError):

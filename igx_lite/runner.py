@@ -4,21 +4,32 @@ A run is a (config, folder) pair. Finished runs (``summary.json`` present) are
 skipped; unfinished ones (a checkpoint) resume where they stopped; the rest
 start. Runs go to a pool of worker processes (torch limited to one thread each:
 on 2 cores that was faster than threads). The executor is a parameter, so that
-runs can later be spread over machines.
+runs can later be spread over machines. Workers end with the process that started
+them (:func:`die_with_parent`): a killed sweep leaves no process behind.
 """
 
 from __future__ import annotations
 
-import json
+import ctypes
 import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from igx_lite.runs import CHECKPOINT, SUMMARY, RunFolderError, train_run
-from igx_lite.train import TrainConfig
+from igx_lite.files import read_json
+from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
+
+PR_SET_PDEATHSIG = 1
+"""Linux prctl option: the signal a process gets when its parent ends."""
+PARENT_POLL_SECONDS = 1.0
+"""How often a worker checks that its parent is alive, where prctl is not available."""
 
 
 @dataclass(frozen=True)
@@ -33,9 +44,37 @@ class RunSpec:
         path = self.out / SUMMARY
         if not path.exists():
             return False
-        if TrainConfig.normalised(json.loads(path.read_text())["config"]) != self.config.to_dict():
-            raise RunFolderError(f"{self.out} holds a finished run of another configuration; move it away or choose another folder")
+        check_same_run(self.config, self.out, read_summary(self.out)["config"])
         return True
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (worker) process end when process ``parent`` ends, killed or not.
+
+    Linux delivers SIGTERM at once (prctl PR_SET_PDEATHSIG); everywhere, a daemon thread also
+    checks every PARENT_POLL_SECONDS whether the process was handed to another parent.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # it ended before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_SECONDS)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, daemon=True, name="die-with-parent").start()
+
+
+def _stop_workers(executor: ProcessPoolExecutor) -> None:
+    """End the pool's workers now, their runs too (checkpoints are atomic: a later call resumes them)."""
+    processes = getattr(executor, "_processes", None) or {}  # pid -> Process (the pool's own table)
+    for process in list(processes.values()):
+        process.terminate()
 
 
 def _run_one(spec: RunSpec) -> dict:
@@ -49,7 +88,8 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="runs", unit="run", disable=not progress)
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=die_with_parent, initargs=(os.getpid(),))
     try:
         futures = {executor.submit(_run_one, s): s for s in todo}
         for future in as_completed(futures):
@@ -57,8 +97,12 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
             bar.update(1)
             left = sum(not f.done() for f in futures)
             bar.set_postfix(running=min(left, workers), waiting=max(left - workers, 0), refresh=False)
+    except BaseException:
+        if own:  # an error or an interrupt: the other runs stop too, rather than finish unwatched
+            _stop_workers(executor)
+        raise
     finally:
         bar.close()
         if own:
             executor.shutdown(cancel_futures=True)
-    return [json.loads((s.out / SUMMARY).read_text()) for s in specs]
+    return [read_json(s.out / SUMMARY) for s in specs]

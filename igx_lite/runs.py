@@ -9,7 +9,8 @@
                          written on demand by :func:`evaluate_settings` (``reproduce`` does)
 
 A folder with ``summary.json`` holds a finished run; one with only a checkpoint,
-an unfinished run that ``resume=True`` continues exactly.
+an unfinished run that ``resume=True`` continues exactly. While a run writes, it holds
+the folder's lock (``DIR/.lock``, :mod:`igx_lite.locks`): a second writer is refused.
 """
 
 from __future__ import annotations
@@ -19,9 +20,12 @@ import io
 import json
 from pathlib import Path
 
-from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from igx_lite.budget import check_fits
+from igx_lite.checkpoint import CheckpointError, config_differences, load_checkpoint, save_checkpoint
 from igx_lite.diagnostics import intrinsic_ratio
-from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.files import (FileError, atomic_write_bytes, atomic_write_json, check_output_folder, provenance,
+                            read_json, remove_temporaries)
+from igx_lite.locks import folder_lock
 from igx_lite.train import Trainer, TrainConfig
 
 CHECKPOINT, METRICS, SUMMARY, MODEL, TESTS = "checkpoint.pt", "metrics.csv", "summary.json", "model.pt", "tests.json"
@@ -36,8 +40,46 @@ sampled or greedy: the reading of the paper's "different setting from the traini
 the order of magnitude of its prey column (notebook 04, interpretation 2)."""
 
 
-class RunFolderError(RuntimeError):
-    """The output folder holds something that this run must not overwrite."""
+class RunFolderError(FileError):
+    """The output folder holds something that this run must not overwrite, or cannot read."""
+
+
+def read_summary(out: Path) -> dict:
+    """The finished run's summary in ``out``, checked to hold a readable config."""
+    remedy = f"delete it to finish the run again from {out / CHECKPOINT}, or move {out} away"
+    try:
+        summary = read_json(out / SUMMARY, dict, remedy)
+        config = TrainConfig.normalised(summary["config"])
+    except FileError as err:
+        raise RunFolderError(str(err)) from None
+    except (KeyError, TypeError, ValueError, AttributeError) as err:  # ConfigError is a ValueError
+        raise RunFolderError(f"{out / SUMMARY} holds no readable run config ({type(err).__name__}: {err}): "
+                             f"{remedy}") from None
+    return {**summary, "config": config}
+
+
+def read_metrics(out: Path) -> list[dict]:
+    """The rows of ``out/metrics.csv``, every value a number."""
+    path = out / METRICS
+    try:
+        with open(path, newline="") as f:
+            rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        if not rows or any(None in r for r in rows):
+            raise ValueError("no rows" if not rows else "a row longer than the header")
+    except OSError as err:
+        raise RunFolderError(f"cannot read {path}: {err.strerror or err}") from None
+    except (ValueError, TypeError, UnicodeDecodeError, csv.Error) as err:
+        raise RunFolderError(f"{path} is damaged ({type(err).__name__}: {err}): "
+                             f"delete {out / SUMMARY} and resume the run to write it again, or retrain it") from None
+    return rows
+
+
+def check_same_run(config: TrainConfig, out: Path, stored: dict) -> None:
+    """Refuse a folder whose finished run has another config than ``config``, naming the differences."""
+    if stored != config.to_dict():
+        diff = ", ".join(sorted(config_differences(stored, config.to_dict(), "in the folder")))
+        raise RunFolderError(f"{out} holds a finished run of another configuration (differing: {diff}); "
+                             "use the same options, or choose another --out")
 
 
 def write_metrics(path: Path, rows: list[dict]) -> None:
@@ -52,18 +94,38 @@ def write_metrics(path: Path, rows: list[dict]) -> None:
 
 def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
               command: list[str] | str | None = None) -> dict:
-    """Train (or resume) one run into ``out``; returns the summary."""
+    """Train (or resume) one run into ``out``, holding its lock; returns the summary."""
     out = Path(out)
+    check_run_folder(config, out, resume)
+    with folder_lock(out, "run"):
+        check_run_folder(config, out, resume)  # again: another writer may have finished it meanwhile
+        if (out / SUMMARY).exists():  # finished: nothing to resume, nothing to rewrite
+            read_metrics(out)
+            return json.loads((out / SUMMARY).read_text())
+        remove_temporaries(out)  # writes a killed run left half-done
+        return _train(config, out, resume, progress, command)
+
+
+def check_run_folder(config: TrainConfig, out: Path, resume: bool) -> None:
+    """Everything about ``out`` (and the machine) that would stop the run, checked before any work."""
+    check_fits(config)
+    check_output_folder(out)
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"--out {out} is a file; expected a folder")
     checkpoint = out / CHECKPOINT
     if (out / SUMMARY).exists():
         if not resume:
             raise RunFolderError(f"{out} already holds a finished run ({SUMMARY}); choose another --out")
-        return json.loads((out / SUMMARY).read_text())  # finished: nothing to resume, nothing to rewrite
+        check_same_run(config, out, read_summary(out)["config"])
+        return
     if resume and not checkpoint.exists():
         raise RunFolderError(f"nothing to resume in {out}: it holds no {CHECKPOINT}")
     if checkpoint.exists() and not resume:
         raise RunFolderError(f"{out} holds an unfinished run ({CHECKPOINT}); pass --resume to continue it")
-    out.mkdir(parents=True, exist_ok=True)
+
+
+def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command) -> dict:
+    checkpoint = out / CHECKPOINT
     trainer = Trainer.resume(config, checkpoint) if resume and checkpoint.exists() else Trainer(config)
     resumed_at = trainer.episode
 
@@ -110,7 +172,9 @@ def evaluate_settings(out: str | Path, command: list[str] | str | None = None) -
     cached in ``out/tests.json`` (a setting already there is not recomputed)."""
     out = Path(out)
     path = out / TESTS
-    record = json.loads(path.read_text()) if path.exists() else {"settings": {}}
+    record = read_json(path, dict, "delete it: it is computed again") if path.exists() else {"settings": {}}
+    if not isinstance(record.get("settings"), dict):
+        raise RunFolderError(f"{path} holds no settings: delete it: it is computed again")
     missing = [name for name in TEST_SETTINGS if name not in record["settings"]]
     if not missing:
         return record
@@ -127,9 +191,11 @@ def load_model(out: str | Path) -> Trainer:
     """A trainer holding the trained networks (and curiosity modules) of the finished run in ``out``;
     no replay buffer, no archive."""
     out = Path(out)
-    config = TrainConfig.from_dict(json.loads((out / SUMMARY).read_text())["config"])
+    config = TrainConfig.from_dict(read_summary(out)["config"])
     trainer = Trainer(config)
     state = load_checkpoint(out / MODEL, config.to_dict(), normalise=TrainConfig.normalised)
+    if "learner" not in state:
+        raise CheckpointError(f"{out / MODEL} holds no networks ('learner'): retrain the run")
     trainer.learner.load_state_dict(state["learner"])
     if trainer.curiosity is not None:
         if "curiosity" not in state:

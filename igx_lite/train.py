@@ -26,12 +26,13 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from igx_lite.checkpoint import load_checkpoint, save_checkpoint
+from igx_lite.budget import check_fits
+from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
 from igx_lite.goexplore import GoExplore, GoExploreConfig
-from igx_lite.icm import ICM, ICMConfig
+from igx_lite.icm import ICM, ICMConfig, NonFiniteError
 from igx_lite.maddpg import MADDPG, MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 
@@ -41,6 +42,8 @@ METHODS = ("maddpg", "icm", "igx")
 TEST_ACTIONS = ("greedy", "sampled")
 """maddpg: MADDPG alone. icm: MADDPG + a curiosity module per agent (r = r^ir + r^er).
 igx: I-Go-Explore, icm plus Go-Explore's exploration phase after every training episode."""
+CHECKED_STATS = ("critic_loss", "actor_loss", "critic_grad_norm", "actor_grad_norm")
+"""What every MADDPG update returns that must be finite: once one is not, the networks are lost."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,7 @@ class Trainer:
     """Holds a run's state, so that it can stop at a checkpoint and go on exactly."""
 
     def __init__(self, config: TrainConfig) -> None:
+        check_fits(config)  # memory and threads, before anything is allocated
         torch.set_num_threads(config.threads)
         self.config = config
         self.game = TagGame(config.game)
@@ -177,10 +181,35 @@ class Trainer:
                 stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
                 rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
             stats.update(self.learner.update(obs, actions, rewards, next_obs))
+            self.check_finite(stats)
             self._losses.append(stats)
             self.updates += 1
         if self.env_steps % cfg.target_update_every == 0:
             self.learner.update_targets()
+
+    def check_finite(self, stats: dict) -> None:
+        """Stop the run at the first update whose losses or gradient norms are NaN or infinite
+        (a few (A,) arrays: cheap beside the update itself), naming the agent and the step."""
+        for key in CHECKED_STATS:
+            finite = np.isfinite(stats[key])
+            if not finite.all():
+                agent = self.game.agent_names[int(np.argmin(finite))]
+                cfg = self.config.maddpg
+                raise NonFiniteError(
+                    f"MADDPG's {key.replace('_', ' ')} of {agent} became {stats[key][np.argmin(finite)]} at update "
+                    f"{self.updates + 1} (training episode {self.episode + 1}); the networks are lost: lower "
+                    f"lr_actor ({cfg.lr_actor:g}) or lr_critic ({cfg.lr_critic:g}), or grad_clip ({cfg.grad_clip:g})"
+                )
+
+    def check_parameters(self) -> None:
+        """Refuse to save networks that hold a NaN or infinite weight (checked at every checkpoint)."""
+        modules = {"actors": self.learner.actors, "critics": self.learner.critics}
+        for name, module in modules.items():
+            if not all(torch.isfinite(p).all() for p in module.parameters()):
+                raise NonFiniteError(
+                    f"MADDPG's {name} hold non-finite weights after training episode {self.episode}; "
+                    "lower lr_actor or lr_critic"
+                )
 
     def run_episode(self) -> np.ndarray:
         """One training episode (then, for igx, an exploration phase); returns each agent's return (A,)."""
@@ -315,7 +344,14 @@ class Trainer:
     @classmethod
     def resume(cls, config: TrainConfig, path: str | Path) -> Trainer:
         trainer = cls(config)
-        trainer.load_state_dict(load_checkpoint(path, config.to_dict(), normalise=TrainConfig.normalised))
+        state = load_checkpoint(path, config.to_dict(), normalise=TrainConfig.normalised)
+        try:
+            trainer.load_state_dict(state)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as err:
+            raise CheckpointError(
+                f"{path} is an igx_lite checkpoint of this run but its contents are damaged "
+                f"({type(err).__name__}: {err}); delete it to train the run again from the start"
+            ) from None
         return trainer
 
     # -- the loop -----------------------------------------------------------------
@@ -340,6 +376,7 @@ class Trainer:
                 if self.metrics and self.metrics[-1]["episode"] == self.episode:  # the row just written
                     self.metrics[-1]["seconds"] = round(self.train_seconds, 3)
                 if on_checkpoint and (self.episode % cfg.checkpoint_every == 0 or self.episode == cfg.episodes):
+                    self.check_parameters()
                     on_checkpoint(self)
                 bar.update(1)
                 bar.set_postfix(self._postfix(), refresh=False)

@@ -136,7 +136,8 @@ def test_the_command_line_trains_a_run_into_its_folder(tmp_path):
     ok = run_cli("train", "--episodes", "4", "--steps", "10", "--eval-every", "2", "--checkpoint-every", "2",
                  "--test-episodes", "2", "--batch-size", "16", "--warmup", "16", "--out", str(tmp_path / "r"), "--quiet")
     assert ok.returncode == 0, ok.stderr
-    assert {p.name for p in (tmp_path / "r").iterdir()} == {"summary.json", "metrics.csv", "checkpoint.pt", "model.pt"}
+    assert {p.name for p in (tmp_path / "r").iterdir()} == {"summary.json", "metrics.csv", "checkpoint.pt", "model.pt",
+                                                         ".lock"}
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["config"]["maddpg"]["batch_size"] == 16 and summary["steps"] == 10
 
