@@ -4,17 +4,24 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 
+from igx_lite.budget import MEMORY_SHARE, THREADS_PER_CORE, total_memory
 from igx_lite.cli_config import add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
+from igx_lite.files import FileError, WriteError
 from igx_lite.experiments import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
-from igx_lite.train import METHODS, TEST_ACTIONS, TrainConfig
+from igx_lite.train import MAX_SEED, METHODS, TEST_ACTIONS, TrainConfig
 
 TRAIN_DOCS = field_docs(TrainConfig)
+INT64_MAX = 2**63 - 1
+"""The largest seed numpy's generators and the recorded results hold as one integer."""
+BASELINE_BYTES_PER_EPISODE = 64
+"""Memory of one random-play episode's returns (4 agents x 8 bytes, twice: returns and statistics)."""
 
 
 def positive_int(text: str) -> int:
@@ -25,6 +32,39 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def bounded_int(low: int, high: int, why: str = ""):
+    """An argparse type: an integer in low..high (``why`` says where the bound comes from)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}{why}, got {text!r}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def view_radius(text: str) -> float | None:
+    """An argparse type: a positive finite view radius, or none (full observability)."""
+    try:
+        return GameConfig(view_radius=text if text.strip().lower() == "none" else float(text)).view_radius
+    except (ValueError, ConfigError):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number or none, got {text!r}") from None
+
+
+def workers_arg():
+    cores = os.cpu_count() or 1
+    return bounded_int(1, THREADS_PER_CORE * cores, f" ({THREADS_PER_CORE} per core, {cores} cores here)")
+
+
+def baseline_episodes_arg():
+    memory = total_memory() or INT64_MAX
+    return bounded_int(1, int(MEMORY_SHARE * memory) // BASELINE_BYTES_PER_EPISODE, " (what this machine's memory holds)")
 
 
 def reproduce_target(text: str) -> str:
@@ -53,12 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train: the methods to time; learn: the method to train (the first) (default: maddpg)")
     bench.add_argument("--threads", type=positive_int, default=1, help="train: torch threads (default: 1)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
-    bench.add_argument("--workers", type=positive_int, default=2, help="learn: parallel runs (default: 2)")
+    bench.add_argument("--workers", type=workers_arg(), default=2, help="learn: parallel runs (default: 2)")
     bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
-    bench.add_argument("--view-radius", default="0.5", help="learn: view radius, or none (default: %(default)s)")
+    bench.add_argument("--view-radius", type=view_radius, default="0.5", help="learn: view radius, or none (default: %(default)s)")
     bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
-    bench.add_argument("--seed", type=int, default=0, help="seed of the random actions and resets (default 0)")
+    bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
+                       help="seed of the random actions and resets (default 0)")
 
     train = commands.add_parser(
         "train",
@@ -99,45 +140,41 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
                        help="all (the default: exp1 exp2 exp3 and the baseline), baseline, exp1, exp2, exp3, or pilot "
                        "(the live preset's curiosity scale, chosen on pilot seeds)")
-    repro.add_argument("--seeds", type=positive_int, default=5, help="seeds per run group (default: 5)")
+    repro.add_argument("--seeds", type=bounded_int(1, MAX_SEED + 1, f" (run seeds are 0..{MAX_SEED})"), default=5,
+                       help="seeds per run group (default: 5)")
     repro.add_argument("--preset", choices=list(REGIMES), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
-    repro.add_argument("--workers", type=positive_int, default=2, help="parallel runs (default: 2, one per core)")
+    repro.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
     repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
-    repro.add_argument("--episodes", type=positive_int, default=1000, help="baseline: random episodes per setting")
+    repro.add_argument("--episodes", type=baseline_episodes_arg(), default=1000, help="baseline: random episodes per setting")
     return parser
 
 
 def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from igx_lite.checkpoint import CheckpointError
-    from igx_lite.icm import NonFiniteError
-    from igx_lite.runs import RunFolderError, train_run
+    from igx_lite.runs import train_run
 
-    try:
-        maddpg, icm, goexplore = regime_configs(args.preset)
-        radius = args.test_view_radius
-        if radius.lower() not in ("train", "none"):
-            try:
-                radius = float(radius)
-            except ValueError:
-                parser.error(f"argument --test-view-radius: expected train, none or a number, got {radius!r}")
-        config = TrainConfig(
-            method=args.method,
-            episodes=args.episodes,
-            seed=args.seed,
-            game=GameConfig(**config_overrides(args, GameConfig)),
-            maddpg=dataclasses.replace(maddpg, **config_overrides(args, MADDPGConfig)),
-            icm=dataclasses.replace(icm, **config_overrides(args, ICMConfig)),
-            goexplore=dataclasses.replace(goexplore, **config_overrides(args, GoExploreConfig)),
-            test_view_radius=radius,
-            test_actions=args.test_actions,
-            **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
-        )
-        summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
-    except (ConfigError, RunFolderError, CheckpointError, NonFiniteError) as err:
-        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    maddpg, icm, goexplore = regime_configs(args.preset)
+    radius = args.test_view_radius
+    if radius.lower() not in ("train", "none"):
+        try:
+            radius = float(radius)
+        except ValueError:
+            parser.error(f"argument --test-view-radius: expected train, none or a number, got {radius!r}")
+    config = TrainConfig(
+        method=args.method,
+        episodes=args.episodes,
+        seed=args.seed,
+        game=GameConfig(**config_overrides(args, GameConfig)),
+        maddpg=dataclasses.replace(maddpg, **config_overrides(args, MADDPGConfig)),
+        icm=dataclasses.replace(icm, **config_overrides(args, ICMConfig)),
+        goexplore=dataclasses.replace(goexplore, **config_overrides(args, GoExploreConfig)),
+        test_view_radius=radius,
+        test_actions=args.test_actions,
+        **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
+    )
+    summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
     test = summary["test"]
     print(
         f"{summary['method']} seed {summary['seed']}: {summary['episodes']} episodes in {summary['train_seconds']:.1f} s; "
@@ -148,53 +185,71 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     return 0
 
 
+def bench_command(args: argparse.Namespace) -> int:
+    from igx_lite import bench
+
+    presets = list(PRESETS) if args.preset == "both" else [args.preset]
+    if args.what == "env":
+        print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
+    elif args.what == "train":
+        for method in args.method:
+            for p in presets:
+                episodes = args.episodes or (500 if p == "default" else 20)
+                print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
+                                                                      threads=args.threads)))
+    else:
+        record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
+                                   workers=args.workers, view_radius=args.view_radius, method=args.method[0])
+        print(bench.format_learn_result(record))
+    return 0
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    from igx_lite.experiments import reproduce_baselines
+    from igx_lite.files import check_output_folder
+    from igx_lite.reproduce import plan, reproduce
+
+    out = args.out or ("runs/smoke" if args.smoke else "data")
+    what = set(args.what) or {"all"}
+    names = [n for n in EXPERIMENTS if n in what or "all" in what]
+    check_output_folder(out)
+    if names:  # every check of the sweep before the baseline's minutes
+        plan(names, args.seeds, args.preset, out, args.smoke)
+    if "baseline" in what or "all" in what:
+        reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
+    if "pilot" in what:
+        from igx_lite.pilot import reproduce_pilot
+
+        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
+    if names:
+        reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+    return 0
+
+
+COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
+            "reproduce": lambda args, parser: reproduce_command(args)}
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line; every error the kit foresees is one line on stderr: exit 2 for a bad option
+    or file, 1 for a run that failed (a write, non-finite numbers, memory)."""
+    from igx_lite.checkpoint import CheckpointError
+    from igx_lite.icm import NonFiniteError
+
     parser = build_parser()
     args = parser.parse_args(argv)  # bad arguments: one message, exit 2
-    if args.command == "bench":
-        from igx_lite import bench
-
-        presets = list(PRESETS) if args.preset == "both" else [args.preset]
-        if args.what == "env":
-            print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
-        elif args.what == "train":
-            for method in args.method:
-                for p in presets:
-                    episodes = args.episodes or (500 if p == "default" else 20)
-                    print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
-                                                                          threads=args.threads)))
-        else:
-            try:
-                radius = None if args.view_radius.lower() == "none" else float(args.view_radius)
-            except ValueError:
-                parser.error(f"argument --view-radius: expected a number or none, got {args.view_radius!r}")
-            record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
-                                       workers=args.workers, view_radius=radius, method=args.method[0])
-            print(bench.format_learn_result(record))
-    elif args.command == "train":
-        return train_command(args, parser)
-    elif args.command == "reproduce":
-        from igx_lite.experiments import reproduce_baselines
-        from igx_lite.reproduce import reproduce
-
-        from igx_lite.checkpoint import CheckpointError
-        from igx_lite.runs import RunFolderError
-
-        out = args.out or ("runs/smoke" if args.smoke else "data")
-        what = set(args.what) or {"all"}
-        names = [n for n in EXPERIMENTS if n in what or "all" in what]
-        try:
-            if "baseline" in what or "all" in what:
-                reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
-            if "pilot" in what:
-                from igx_lite.pilot import reproduce_pilot
-
-                reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
-            if names:
-                reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
-        except (ConfigError, RunFolderError, CheckpointError) as err:
-            parser.exit(2, f"{parser.prog}: error: {err}\n")
-    return 0
+    try:
+        return COMMANDS[args.command](args, parser)
+    except (WriteError, NonFiniteError) as err:
+        parser.exit(1, f"{parser.prog}: error: {err}\n")
+    except (ConfigError, FileError, CheckpointError) as err:
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    except MemoryError:
+        parser.exit(1, f"{parser.prog}: error: out of memory; lower the options that size the run "
+                       "(buffer_size, batch_size, hidden, episodes, steps)\n")
+    except OSError as err:  # a file the kit could not read or write
+        where = f" {err.filename}" if err.filename else ""
+        parser.exit(1, f"{parser.prog}: error:{where}: {err.strerror or err}\n")
 
 
 if __name__ == "__main__":

@@ -126,5 +126,5 @@ def _size(n: int) -> str:
     while n >= 1024 ** (k + 1) and k < len(units) - 1:
         k += 1
     if n // 1024 ** k >= 1024:
-        return f"about 10^{len(str(n)) - 1} B"
+        return f"10^{len(str(n)) - 1} B"
     return f"{n / 1024 ** k:.3g} {units[k]}"

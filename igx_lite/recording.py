@@ -158,6 +158,7 @@ def write_episodes(
         finally:
             rec.disconnect()  # closes the file
         _fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
+        verify_recording(tmp, path)  # rerun writes on its own thread and only logs a failed write
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -282,6 +283,26 @@ def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
     for trace in traces:
         keys.update(dict.fromkeys(trace.extras))
     return list(keys)
+
+
+def verify_recording(tmp: Path, path: Path) -> None:
+    """Read the recording in ``tmp`` back (its footer and every store) before it becomes ``path``;
+    a :class:`igx_lite.files.WriteError` if it is incomplete, e.g. after a full disk."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    from igx_lite.files import WriteError
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # rerun warns, not fails, on a file without its footer
+            reader = RrdReader(tmp)
+            for entry in [*reader.recordings(), *reader.blueprints()]:
+                reader.store(store=entry)
+    except Exception as err:  # rerun raises RuntimeError or a warning for a damaged file
+        kept = "the previous file is kept" if path.exists() else "nothing was written"
+        raise WriteError(f"writing {path} failed: the recording does not read back ({err}); {kept}") from None
 
 
 def _fsync(path: Path) -> None:

@@ -4,27 +4,38 @@ Every run lands in ``<out>/<preset>/<group>/seed_<k>`` (metrics.csv, summary.jso
 with provenance, model.pt). A sweep started again skips finished runs and resumes
 unfinished ones from their checkpoints. When the runs are done, it writes
 ``<out>/<preset>/results.json`` (every table, with the seeds' numbers),
-``results.md`` (the tables as text), ``figures/*.png`` and ``recordings/*.rrd``.
+``results.md`` (the tables as text), ``figures/*.png`` and ``recordings/*.rrd``; results.json
+comes last and says ``"complete": true`` with the time it was completed. A sweep holds the lock of
+``<out>/<preset>`` (:mod:`igx_lite.locks`) from its checks to its last file, so results.json is
+merged by one writer at a time; each run holds its own folder's lock.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
+import datetime
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
+from igx_lite.env import ConfigError
 from igx_lite.experiments import EXPERIMENTS, group_config, group_regime, groups_of
-from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.files import (atomic_write_bytes, atomic_write_json, check_output_folder, provenance, read_json,
+                            remove_temporaries)
+from igx_lite.locks import folder_lock
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import RunFolderError, evaluate_settings
+from igx_lite.runs import RunFolderError, evaluate_settings, read_metrics
+from igx_lite.train import MAX_SEED
+
+RESULTS = "results.json"
 
 RECORDED_EPISODES = 2
 """Test episodes recorded per run group (seed 0's trained policy)."""
+FIGURE_DPI = 90
+"""Resolution of the figures under figures/."""
 
 
 def smoke_config(config):
@@ -59,11 +70,6 @@ def ci95(values) -> tuple[float, float]:
     if len(x) < 2:
         return float(x.mean()), float("nan")
     return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-
-
-def read_metrics(folder: Path) -> list[dict]:
-    with open(folder / "metrics.csv") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 TABLE_KEYS = {
@@ -171,37 +177,78 @@ def experiment_text(name: str, groups: dict) -> str:
     return "\n\n".join(parts + ([exploration] if exploration else []))
 
 
-def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default", out: str | Path = "data",
-              workers: int = 2, smoke: bool = False, progress: bool = True, record: bool = True) -> dict:
-    """Run every run the named experiments need (skipping finished ones), then write the results."""
+def plan(names, seeds: int, preset: str, out: str | Path, smoke: bool) -> list[RunSpec]:
+    """The sweep's runs, with everything that would stop it checked before any work: ``--seeds``,
+    ``--out``, the folder's results.json, and every finished run's summary."""
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEED + 1:
+        raise ConfigError(f"--seeds {seeds!r} is not allowed: expected an integer in 1..{MAX_SEED + 1} "
+                          f"(run seeds are 0..{MAX_SEED})")
     out = Path(out)
+    check_output_folder(out)
+    read_results(out / preset, seeds, smoke)
     specs = specs_for(names, seeds, preset, out, smoke)
-    summaries = run_all(specs, workers=workers, progress=progress)
-    groups = group_results(specs, summaries)
-    folder = out / preset
-    tables = {n: {key: format_table(n, groups, key) for key in TABLE_KEYS} for n in names}
-    # Merge with the results of other experiments already in the folder, so that reproducing one
-    # experiment does not drop the others' tables.
-    old = json.loads((folder / "results.json").read_text()) if (folder / "results.json").exists() else {}
-    if old and (old.get("smoke") != smoke or old.get("seeds") != seeds):
+    for spec in specs:
+        spec.finished  # a damaged or foreign run folder is named now, not after hours of training
+    return specs
+
+
+def read_results(folder: Path, seeds: int, smoke: bool) -> dict:
+    """The results.json already in ``folder`` ({} if none), checked to be of the same seeds and smoke flag."""
+    path = folder / RESULTS
+    if not path.exists():
+        return {}
+    old = read_json(path, dict, "delete it (the runs stay; reproduce writes it again), or choose another --out")
+    if old.get("smoke") != smoke or old.get("seeds") != seeds:
         raise RunFolderError(
             f"{folder} holds results of {old.get('seeds')} seeds{' (smoke)' if old.get('smoke') else ''}; "
             f"this call asks for {seeds}{' (smoke)' if smoke else ''}: use the same --seeds, or another --out"
         )
-    experiments = [n for n in EXPERIMENTS if n in names or n in old.get("experiments", [])]
-    record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments,
-                   "groups": {**old.get("groups", {}), **groups},
-                   "provenance": provenance(specs[0].command if specs else "reproduce")}
-    atomic_write_json(folder / "results.json", record_json)
-    merged = record_json["groups"]
-    text = "\n\n".join(experiment_text(n, merged) for n in record_json["experiments"])
-    atomic_write_bytes(folder / "results.md", (text + "\n").encode())
-    write_figures(names, specs, folder)
-    if record:
-        write_recordings(specs, folder)
+    if not isinstance(old.get("groups", {}), dict) or not isinstance(old.get("experiments", []), list):
+        raise RunFolderError(f"{path} is damaged (no groups or experiments): delete it, reproduce writes it again")
+    return old
+
+
+def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default", out: str | Path = "data",
+              workers: int = 2, smoke: bool = False, progress: bool = True, record: bool = True) -> dict:
+    """Run every run the named experiments need (skipping finished ones), then write the results."""
+    out = Path(out)
+    folder = out / preset
+    plan(names, seeds, preset, out, smoke)
+    with folder_lock(folder, "reproduce"):
+        remove_temporaries(folder)  # what a killed sweep left half-written
+        for sub in ("figures", "recordings"):
+            if (folder / sub).is_dir():
+                remove_temporaries(folder / sub)
+        specs = plan(names, seeds, preset, out, smoke)  # again, under the lock
+        summaries = run_all(specs, workers=workers, progress=progress)
+        groups = group_results(specs, summaries)
+        tables = {n: {key: format_table(n, groups, key) for key in TABLE_KEYS} for n in names}
+        # Merge with the results of other experiments already in the folder, so that reproducing one
+        # experiment does not drop the others' tables.
+        old = read_results(folder, seeds, smoke)
+        experiments = [n for n in EXPERIMENTS if n in names or n in old.get("experiments", [])]
+        record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments,
+                       "groups": {**old.get("groups", {}), **groups},
+                       "provenance": provenance(specs[0].command if specs else "reproduce")}
+        merged = record_json["groups"]
+        text = "\n\n".join(experiment_text(n, merged) for n in record_json["experiments"])
+        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+        write_figures(names, specs, folder)
+        if record:
+            write_recordings(specs, folder)
+        # Last: a results.json that says complete is never beside missing tables, figures or recordings.
+        record_json.update(complete=True, completed=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+        atomic_write_json(folder / RESULTS, record_json)
     for t in tables.values():
         print(t["test"] + "\n\n" + t["test_full"] + "\n")
     return record_json
+
+
+def save_figure(fig, path: Path) -> None:
+    """A matplotlib figure written as PNG like every other result: whole, or not at all."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=FIGURE_DPI)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
@@ -217,10 +264,10 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
     for name in names:
         exp = EXPERIMENTS[name]
         fig = plot_experiment(exp, {label: by_group[g] for label, g in exp.columns.items()})
-        fig.savefig(folder / "figures" / f"{name}_returns.png", dpi=90)
+        save_figure(fig, folder / "figures" / f"{name}_returns.png")
         fig = plot_intrinsic(exp, {label: by_group[g] for label, g in exp.columns.items()})
         if fig is not None:
-            fig.savefig(folder / "figures" / f"{name}_intrinsic.png", dpi=90)
+            save_figure(fig, folder / "figures" / f"{name}_intrinsic.png")
     import matplotlib.pyplot as plt
 
     plt.close("all")
@@ -257,4 +304,4 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
 
 
 def load_results(out: str | Path = "data", preset: str = "default") -> dict:
-    return json.loads((Path(out) / preset / "results.json").read_text())
+    return read_json(Path(out) / preset / RESULTS, dict, "run reproduce again to write it")

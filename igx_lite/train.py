@@ -36,6 +36,8 @@ from igx_lite.icm import ICM, ICMConfig, NonFiniteError
 from igx_lite.maddpg import MADDPG, MADDPGConfig
 from igx_lite.replay import ReplayBuffer
 
+MAX_SEED = 999
+"""Run seeds are 0..MAX_SEED: training episode k of seed s resets with s * 1_000_000 + k, below EVAL_SEED."""
 EVAL_SEED = 1_000_000_000
 TEST_SEED = 2_000_000_000
 METHODS = ("maddpg", "icm", "igx")
@@ -86,8 +88,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ConfigError(f"method = {self.method!r} is not allowed: expected one of {', '.join(METHODS)}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= 999:
-            raise ConfigError(f"seed = {self.seed!r} is not allowed: expected an integer in 0..999")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise ConfigError(f"seed = {self.seed!r} is not allowed: expected an integer in 0..{MAX_SEED}")
         for name in ("episodes", "eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -98,7 +100,10 @@ class TrainConfig:
         if isinstance(radius, str) and radius.strip().lower() in ("none", "train"):
             object.__setattr__(self, "test_view_radius", None if radius.strip().lower() == "none" else "train")
         elif radius is not None:
-            GameConfig(view_radius=radius)  # the game's own check: a positive finite number
+            try:
+                GameConfig(view_radius=radius)  # the game's own check: a positive finite number
+            except ConfigError as err:
+                raise ConfigError(f"test_{err}") from None  # the message starts with "view_radius = "
             object.__setattr__(self, "test_view_radius", float(radius))
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
