@@ -8,7 +8,7 @@ import os
 import sys
 
 from igx_lite.budget import MEMORY_SHARE, THREADS_PER_CORE, total_memory
-from igx_lite.cli_config import add_config_options, config_overrides, field_docs
+from igx_lite.cli_config import INT64_MAX, add_config_options, config_overrides, field_docs
 from igx_lite.env import ConfigError, GameConfig
 from igx_lite.files import FileError, WriteError
 from igx_lite.experiments import EXPERIMENTS, REGIMES, regime_configs
@@ -18,8 +18,6 @@ from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.train import MAX_SEED, METHODS, TEST_ACTIONS, TrainConfig
 
 TRAIN_DOCS = field_docs(TrainConfig)
-INT64_MAX = 2**63 - 1
-"""The largest seed numpy's generators and the recorded results hold as one integer."""
 BASELINE_BYTES_PER_EPISODE = 64
 """Memory of one random-play episode's returns (4 agents x 8 bytes, twice: returns and statistics)."""
 
@@ -29,8 +27,8 @@ def positive_int(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    if not 1 <= value <= INT64_MAX:
+        raise argparse.ArgumentTypeError(f"expected a positive integer of at most 2^63 - 1, got {text!r}")
     return value
 
 

@@ -13,6 +13,9 @@ import inspect
 import textwrap
 import typing
 
+INT64_MAX = 2**63 - 1
+"""The largest integer an option takes: what numpy and torch hold in one int64."""
+
 
 def field_docs(cls: type) -> dict[str, str]:
     """The docstring written under each field of a dataclass (read from its source)."""
@@ -33,7 +36,10 @@ def _parse_value(kind):
             return text.lower() in ("1", "true", "yes")
         if kind == "optional_float":  # a number, or "none"
             return None if text.lower() == "none" else float(text)
-        return kind(text)
+        value = kind(text)
+        if kind is int and abs(value) > INT64_MAX:
+            raise argparse.ArgumentTypeError(f"expected an integer of at most 2^63 - 1, got {text!r}")
+        return value
 
     parse.__name__ = {"optional_float": "number or 'none'", bool: "true/false"}.get(kind, getattr(kind, "__name__", "value"))
     return parse

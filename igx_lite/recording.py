@@ -155,6 +155,8 @@ def write_episodes(
                 else:
                     log_layer(rec, layer)
             rec.flush()
+        except RuntimeError as err:  # rerun's file writer stopped, e.g. on a full disk
+            raise _write_error(path, err) from None
         finally:
             rec.disconnect()  # closes the file
         _fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
@@ -292,8 +294,6 @@ def verify_recording(tmp: Path, path: Path) -> None:
 
     from rerun.chunk import RrdReader
 
-    from igx_lite.files import WriteError
-
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # rerun warns, not fails, on a file without its footer
@@ -301,8 +301,14 @@ def verify_recording(tmp: Path, path: Path) -> None:
             for entry in [*reader.recordings(), *reader.blueprints()]:
                 reader.store(store=entry)
     except Exception as err:  # rerun raises RuntimeError or a warning for a damaged file
-        kept = "the previous file is kept" if path.exists() else "nothing was written"
-        raise WriteError(f"writing {path} failed: the recording does not read back ({err}); {kept}") from None
+        raise _write_error(path, f"the recording does not read back: {err}") from None
+
+
+def _write_error(path: Path, why) -> Exception:
+    from igx_lite.files import WriteError
+
+    kept = "the previous file is kept" if path.exists() else "nothing was written"
+    return WriteError(f"writing {path} failed ({why}); {kept}")
 
 
 def _fsync(path: Path) -> None:

@@ -99,10 +99,10 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
     check_run_folder(config, out, resume)
     with folder_lock(out, "run"):
         check_run_folder(config, out, resume)  # again: another writer may have finished it meanwhile
+        remove_temporaries(out)  # writes a killed run left half-done
         if (out / SUMMARY).exists():  # finished: nothing to resume, nothing to rewrite
             read_metrics(out)
             return json.loads((out / SUMMARY).read_text())
-        remove_temporaries(out)  # writes a killed run left half-done
         return _train(config, out, resume, progress, command)
 
 

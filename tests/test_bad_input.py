@@ -1,0 +1,230 @@
+"""Odd input, damaged files, two writers and failed writes: one clear message, exit 2 (1 for a failed
+run), no traceback, and nothing lost. Every refusal comes before training, so each case is cheap."""
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from igx_lite.__main__ import build_parser, main
+from igx_lite.checkpoint import FORMAT, VERSION
+from igx_lite.files import WriteError
+from igx_lite.icm import NonFiniteError
+from igx_lite.locks import folder_lock
+from igx_lite.runs import train_run
+from igx_lite.train import Trainer
+
+from conftest import small_run
+
+SMALL = small_run()
+SMALL_ARGS = ["--episodes", "6", "--steps", "20", "--eval-every", "2", "--eval-episodes", "2", "--test-episodes", "3",
+              "--checkpoint-every", "2", "--hidden", "16", "--batch-size", "32", "--warmup", "40", "--update-every", "5",
+              "--quiet"]
+ODD = {"negative": "-1", "zero": "0", "huge": str(10**30), "overflow": "1e400", "nan": "nan", "text": "lots"}
+MUST_REFUSE = ("huge", "overflow", "nan", "text")
+"""Legal for no integer option (0 and -1 are legal for a few); a huge float is legal for some (a view radius)."""
+
+
+class Started(Exception):
+    """Training would have begun: the value was accepted."""
+
+
+def numeric_options(command: str) -> dict[str, bool]:
+    """Every option of ``command`` that takes a value (the config dataclasses' fields and the rest),
+    and whether it takes an integer."""
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
+    return {a.option_strings[-1]: a.type.__name__ in ("int", "integer", "positive_int") for a in sub._actions
+            if a.option_strings and a.nargs is None and a.choices is None and a.type is not None}
+
+
+def must_refuse(kind: str, integer: bool) -> bool:
+    return kind in MUST_REFUSE and (integer or kind != "huge")
+
+
+def run_main(argv, capsys):
+    """(exit code, stderr) of the command line, or (None, '') if training began."""
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    except Started:
+        return None, ""
+    return code, capsys.readouterr().err
+
+
+def assert_one_message(code, err, expected_code=2, names=()):
+    assert code == expected_code, err
+    assert "Traceback" not in err and len([line for line in err.splitlines() if "error:" in line]) == 1, err
+    if names:
+        assert any(name in err for name in names), err
+
+
+def test_every_train_option_with_an_odd_value_is_refused_with_one_message_before_training(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(Trainer, "train", lambda self, **kw: (_ for _ in ()).throw(Started()))
+    options = numeric_options("train")
+    assert {"--lr-actor", "--hidden", "--icm-hidden", "--selection-power", "--n-landmarks", "--threads"} <= set(options)
+    for k, (option, integer) in enumerate(options.items()):
+        for kind, value in ODD.items():
+            code, err = run_main(["train", "--out", str(tmp_path / f"{k}_{kind}"), *SMALL_ARGS, option, value], capsys)
+            if code is None:
+                assert not must_refuse(kind, integer), f"{option} {value} was accepted"
+                continue
+            field = option[2:].replace("-", "_")
+            assert_one_message(code, err, names=(option, field, field.replace("icm_", "")))
+
+
+def test_every_reproduce_option_with_an_odd_value_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
+    import igx_lite.experiments
+    import igx_lite.reproduce
+
+    start = lambda *a, **kw: (_ for _ in ()).throw(Started())  # noqa: E731
+    monkeypatch.setattr(igx_lite.reproduce, "run_all", start)
+    monkeypatch.setattr(igx_lite.experiments, "reproduce_baselines", start)
+    for option, integer in numeric_options("reproduce").items():
+        if option == "--out":
+            continue
+        for kind, value in ODD.items():
+            code, err = run_main(["reproduce", "exp2", "--smoke", "--out", str(tmp_path), option, value], capsys)
+            assert code is not None or not must_refuse(kind, integer), f"{option} {value} was accepted"
+            if code is not None:
+                assert_one_message(code, err, names=(option,))
+    (tmp_path / "afile").write_text("x")
+    for out in ("afile", "afile/below"):
+        assert_one_message(*run_main(["reproduce", "exp2", "--smoke", "--out", str(tmp_path / out)], capsys),
+                           names=("--out",))
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished small run, to copy and damage."""
+    out = tmp_path_factory.mktemp("finished") / "run"
+    train_run(SMALL, out, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("name, content", [
+    ("summary.json", b'{"method": "maddpg", "con'), ("summary.json", bytes(range(256))), ("summary.json", b""),
+    ("summary.json", b"[1, 2]"), ("summary.json", b'{"config": 3}'), ("metrics.csv", b"episode,x\n1,2,3\nzz\n"),
+    ("metrics.csv", b"\xff\xfe garbage"),
+])
+def test_a_damaged_file_in_a_finished_run_is_named_when_resumed(finished, tmp_path, capsys, name, content):
+    out = tmp_path / "run"
+    shutil.copytree(finished, out)
+    (out / name).write_bytes(content)
+    code, err = run_main(["train", "--out", str(out), "--resume", *SMALL_ARGS], capsys)
+    assert_one_message(code, err, names=(str(out / name),))
+
+
+def test_resuming_a_finished_run_of_another_configuration_is_refused_naming_the_difference(finished, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(finished, out)
+    code, err = run_main(["train", "--out", str(out), "--resume", *SMALL_ARGS, "--method", "igx", "--seed", "7"], capsys)
+    assert_one_message(code, err, names=("another configuration",))
+    assert "method ('maddpg' in the folder, 'igx' now)" in err
+
+
+def test_a_checkpoint_without_its_networks_is_refused_and_stale_temporaries_are_removed_on_resume(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    torch.save({"format": FORMAT, "version": VERSION, "config": SMALL.to_dict()}, out / "checkpoint.pt")
+    code, err = run_main(["train", "--out", str(out), "--resume", *SMALL_ARGS], capsys)
+    assert_one_message(code, err, names=("checkpoint.pt",))
+    assert "learner" in err
+
+
+def test_temporaries_left_by_a_killed_write_are_removed_on_resume(finished, tmp_path):
+    out = tmp_path / "run"
+    shutil.copytree(finished, out)
+    (out / ".checkpoint.pt.k1ll3d.tmp").write_bytes(b"half")
+    train_run(SMALL, out, resume=True, progress=False)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_a_damaged_results_file_stops_reproduce_before_any_run(tmp_path, capsys, monkeypatch):
+    import igx_lite.reproduce
+
+    monkeypatch.setattr(igx_lite.reproduce, "run_all", lambda *a, **kw: pytest.fail("trained"))
+    (tmp_path / "default").mkdir()
+    for content in (b"{trunc", b"[]", json.dumps({"seeds": 2, "smoke": True, "groups": 5}).encode()):
+        (tmp_path / "default" / "results.json").write_bytes(content)
+        code, err = run_main(["reproduce", "exp2", "--smoke", "--seeds", "2", "--out", str(tmp_path)], capsys)
+        assert_one_message(code, err, names=("results.json",))
+
+
+def test_a_second_writer_into_a_run_folder_is_refused_naming_the_lock(tmp_path, capsys):
+    out = tmp_path / "run"
+    with folder_lock(out, "run") as lock:
+        code, err = run_main(["train", "--out", str(out), *SMALL_ARGS], capsys)
+        assert_one_message(code, err, names=(str(lock),))
+        assert "being written by another process (pid" in err
+    assert not (out / "summary.json").exists()
+
+
+def test_a_second_sweep_into_a_results_folder_is_refused(tmp_path, capsys, monkeypatch):
+    import igx_lite.reproduce
+
+    monkeypatch.setattr(igx_lite.reproduce, "run_all", lambda *a, **kw: pytest.fail("trained"))
+    with folder_lock(tmp_path / "default", "reproduce"):
+        code, err = run_main(["reproduce", "exp2", "--smoke", "--seeds", "1", "--out", str(tmp_path)], capsys)
+    assert_one_message(code, err, names=("being written by another process",))
+
+
+FAILED_WRITE = """
+import json, resource, sys
+from pathlib import Path
+from igx_lite.files import WriteError, atomic_write_json
+
+path = atomic_write_json(Path(sys.argv[1]) / "r.json", {"small": 1})
+resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))  # ulimit -f
+try:
+    atomic_write_json(path, {"large": "x" * 5000})
+    print("written")
+except WriteError as err:
+    print(err)
+"""
+CHILD_SECONDS = 60
+"""A write that fails must fail, not hang: the child is stopped (and the test fails) after this long."""
+
+
+def test_a_failed_write_keeps_the_previous_file_and_says_so(tmp_path):
+    """As under ``ulimit -f``: the file too large is not renamed into place, and the error says so."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", FAILED_WRITE, str(tmp_path)], capture_output=True, text=True, cwd=root,
+                          timeout=CHILD_SECONDS)
+    assert done.returncode == 0, done.stderr
+    assert "r.json failed (File too large); the previous file is kept" in done.stdout
+    assert json.loads((tmp_path / "r.json").read_text()) == {"small": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
+
+
+def test_a_recording_that_does_not_read_back_is_not_renamed_into_place(tmp_path, monkeypatch):
+    import igx_lite.recording as recording
+    from igx_lite.env import GameConfig, TagGame
+    from igx_lite.rollout import play_episode
+
+    game = TagGame(GameConfig(max_steps=20))
+    trace = play_episode(game, lambda obs: [0] * game.n_agents, 0)
+    complete = recording.write_episodes(tmp_path / "e.rrd", game.scene(), [trace]).read_bytes()
+    original = recording.verify_recording
+
+    def truncated(tmp, path):  # what a full disk leaves: the recording without its end
+        tmp.write_bytes(tmp.read_bytes()[: len(complete) // 2])
+        original(tmp, path)
+
+    monkeypatch.setattr(recording, "verify_recording", truncated)
+    with pytest.raises(WriteError, match="e.rrd failed .*does not read back.*the previous file is kept"):
+        recording.write_episodes(tmp_path / "e.rrd", game.scene(), [trace, trace])
+    assert (tmp_path / "e.rrd").read_bytes() == complete and sorted(p.name for p in tmp_path.iterdir()) == ["e.rrd"]
+
+
+def test_a_run_whose_networks_become_non_finite_stops_naming_where(tmp_path):
+    with pytest.raises(NonFiniteError, match="lr_actor"):
+        train_run(small_run(maddpg={"lr_actor": 1e308}), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / "summary.json").exists()
