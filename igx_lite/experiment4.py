@@ -31,6 +31,7 @@ from igx_lite.experiments import regime_configs
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
+from igx_lite.locks import folder_lock
 from igx_lite.runner import RunSpec, run_all
 from igx_lite.runs import SUMMARY
 from igx_lite.train import CURIOUS, EXPLORING, TrainConfig
@@ -155,17 +156,18 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
           f"about {left / 60:.0f} minutes on {workers} worker{'s' * (workers != 1)}"
           + ("" if not todo else "; stop at will, it resumes run by run"))
     start = time.perf_counter()
-    run_all(specs, workers=workers, progress=progress)
-    measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
-    analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
-    record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,
-              "arms": {arm.label: arm.folder for arm in ARMS}, "measures": measures, "analysis": analysis,
-              "sweep_seconds": round(time.perf_counter() - start, 1),
-              "provenance": provenance(specs[0].command)}
     folder = out / "exp4"
-    atomic_write_json(folder / "results.json", record)
-    text = format_exp4(record)
-    atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+    with folder_lock(folder, "reproduce exp4"):  # one sweep writes this folder at a time
+        run_all(specs, workers=workers, progress=progress)
+        measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
+        analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
+        record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,
+                  "arms": {arm.label: arm.folder for arm in ARMS}, "measures": measures, "analysis": analysis,
+                  "sweep_seconds": round(time.perf_counter() - start, 1),
+                  "provenance": provenance(specs[0].command)}
+        text = format_exp4(record)
+        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+        atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole
     print(text)
     return record
 

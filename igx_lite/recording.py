@@ -155,9 +155,12 @@ def write_episodes(
                 else:
                     log_layer(rec, layer)
             rec.flush()
+        except RuntimeError as err:  # rerun's file writer stopped, e.g. on a full disk
+            raise _write_error(path, err) from None
         finally:
             rec.disconnect()  # closes the file
         _fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
+        verify_recording(tmp, path)  # rerun writes on its own thread and only logs a failed write
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -282,6 +285,30 @@ def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
     for trace in traces:
         keys.update(dict.fromkeys(trace.extras))
     return list(keys)
+
+
+def verify_recording(tmp: Path, path: Path) -> None:
+    """Read the recording in ``tmp`` back (its footer and every store) before it becomes ``path``;
+    a :class:`igx_lite.files.WriteError` if it is incomplete, e.g. after a full disk."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # rerun warns, not fails, on a file without its footer
+            reader = RrdReader(tmp)
+            for entry in [*reader.recordings(), *reader.blueprints()]:
+                reader.store(store=entry)
+    except Exception as err:  # rerun raises RuntimeError or a warning for a damaged file
+        raise _write_error(path, f"the recording does not read back: {err}") from None
+
+
+def _write_error(path: Path, why) -> Exception:
+    from igx_lite.files import WriteError
+
+    kept = "the previous file is kept" if path.exists() else "nothing was written"
+    return WriteError(f"writing {path} failed ({why}); {kept}")
 
 
 def _fsync(path: Path) -> None:
