@@ -12,22 +12,31 @@ What you see: on the left the arena, on the right the rewards.
 * ``world/arena``: the square [-1, 1]^2; a prey outside it is punished.
 * ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
   they stand still during an episode and move between episodes.
-* ``world/agents/<name>``: predators (red) and prey (green), circles of their
-  true radius, one position per frame.
+* ``world/agents/<name>``: predators (each its own colour: red, magenta,
+  violet, see :data:`PREDATOR_COLORS`) and prey (green), circles of their true
+  radius, one position per frame, labelled by role (``predator 0``, ``prey``).
 * ``world/view/<name>``: a faint ring of radius ``view_radius`` around each
   agent: what it can see (absent when the game is fully observable).
 * ``world/trails/<name>``: where the agent has been in the last
   :data:`TRAIL_FRAMES` frames of the episode.
 * ``rewards/<name>/extrinsic``, and ``rewards/<name>/<key>`` for every key of
-  ``EpisodeTrace.extras`` (e.g. ``intrinsic``): each agent's reward per step.
+  ``EpisodeTrace.extras`` (e.g. ``intrinsic``): each agent's reward per step; each
+  key has its own plot, so that intrinsic rewards (about 0.001) are not flattened
+  by the +10 of a catch.
 * ``episode/return/<name>``: each agent's episode return, one point per episode.
+
+The annotation context at the root names the classes (predator, prey, landmark,
+and the cells of :mod:`igx_lite.recording_layers`): hover an entity to read its
+class. The arena view's bounds hold every agent of every frame.
 
 Three timelines index the frames: ``global_step`` (the main one: episodes one
 after another), ``episode`` and ``step`` (the frame within its episode; pick it
 in the time panel to overlay episodes).
 
-Rerun's 2D view draws +y downwards (rerun-io/rerun#1387), so the picture is the
-game mirrored top to bottom; hovering an entity shows its true coordinates.
+Rerun's 2D view draws +y downwards (rerun-io/rerun#1387), so every position in
+``world/`` is stored as ``(x, -y)`` (:func:`~igx_lite.recording_layers.view_xy`):
+the picture has the game's +y up, as the notebooks' figures; hovering an entity
+shows the stored y, the game's y negated.
 """
 
 from __future__ import annotations
@@ -42,7 +51,19 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from igx_lite.env import Scene
-from igx_lite.recording_layers import GridLayer, PathLayer, log_layer, log_path
+from igx_lite.recording_layers import (
+    CELL_CLASSES,
+    LANDMARK,
+    PREDATOR,
+    PREY,
+    GridLayer,
+    PathLayer,
+    SeriesLayer,
+    log_layer,
+    log_path,
+    log_series,
+    view_xy,
+)
 from igx_lite.recording_layers import rgb8 as _rgb8
 from igx_lite.rollout import EpisodeTrace
 
@@ -57,7 +78,13 @@ VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.006
 ARENA_HALF = 1.0
 """The arena is [-ARENA_HALF, ARENA_HALF]^2, where the prey's boundary penalty grows fast."""
 VIEW_BOUNDS_HALF = 1.5
-"""The 2D view opens on [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2."""
+"""The 2D view opens on at least [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2, wider if an agent goes further."""
+VIEW_MARGIN = 1.05
+"""The bounds reach this factor beyond the furthest agent."""
+PREDATOR_COLORS = ((0.85, 0.15, 0.15), (0.8, 0.2, 0.7), (0.5, 0.3, 0.9))
+"""One colour per predator (repeated beyond three): red, magenta, violet."""
+PREY_COLORS = ((0.2, 0.7, 0.25), (0.1, 0.5, 0.5))
+"""One colour per prey (repeated beyond two): green, teal."""
 
 Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see _times
 
@@ -70,15 +97,38 @@ UNIT_CIRCLE = np.stack([np.cos(_angles), np.sin(_angles)], axis=-1)[np.r_[0:VIEW
 # ---------------------------------------------------------------------------
 # The layout
 # ---------------------------------------------------------------------------
-def blueprint(scene: Scene) -> rrb.Blueprint:
-    """The default layout: the arena on the left; rewards per role and returns on the right."""
+def role_names(scene: Scene) -> list[str]:
+    """Each agent's role, as the recordings label it: ``predator 0``..., then ``prey`` (or ``prey 0``...)."""
+    P, A = scene.n_predators, scene.n_agents
+    prey = ["prey"] if A - P == 1 else [f"prey {k}" for k in range(A - P)]
+    return [f"predator {k}" for k in range(P)] + prey
+
+
+def agent_colors(scene: Scene) -> np.ndarray:
+    """(n_agents, 3) floats in [0, 1]: one colour per agent, :data:`PREDATOR_COLORS` then :data:`PREY_COLORS`."""
+    P, A = scene.n_predators, scene.n_agents
+    colors = [PREDATOR_COLORS[k % len(PREDATOR_COLORS)] for k in range(P)]
+    colors += [PREY_COLORS[k % len(PREY_COLORS)] for k in range(A - P)]
+    return np.array(colors)
+
+
+def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
+    """Half-side of a square view around the origin that holds every agent at every frame."""
+    furthest = max(float(np.abs(t.positions[:, :n_agents]).max()) for t in traces)
+    return max(VIEW_BOUNDS_HALF, VIEW_MARGIN * furthest)
+
+
+def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
+    """The default layout: the arena on the left (``[-half, half]^2``); rewards per role, a plot per
+    extra reward (e.g. intrinsic) and the returns on the right."""
     agents = scene.names[: scene.n_agents]
     predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
-    bounds = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
+    bounds = [-half, half]
+    extras = [key for key in series_keys if key != "extrinsic"]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(
-                name="Arena",
+                name=f"Arena (+y up; {len(predators)} predators, {len(prey)} prey; hover for roles)",
                 origin="world",
                 visual_bounds=rrb.VisualBounds2D(x_range=bounds, y_range=bounds),
             ),
@@ -86,16 +136,24 @@ def blueprint(scene: Scene) -> rrb.Blueprint:
                 # One plot per role: predators share +10 per catch, the prey's
                 # rewards are negative, so one axis for both would flatten both.
                 rrb.TimeSeriesView(
-                    name="Predators' rewards",
+                    name="Predators' extrinsic rewards",
                     origin="rewards",
-                    contents=[f"+ /rewards/{name}/**" for name in predators],
+                    contents=[f"+ /rewards/{name}/extrinsic" for name in predators],
                 ),
                 rrb.TimeSeriesView(
-                    name="Prey's rewards",
+                    name="Prey's extrinsic rewards",
                     origin="rewards",
-                    contents=[f"+ /rewards/{name}/**" for name in prey],
+                    contents=[f"+ /rewards/{name}/extrinsic" for name in prey],
                 ),
-                rrb.TimeSeriesView(name="Episode returns", origin="episode/return"),
+                *[
+                    rrb.TimeSeriesView(
+                        name=f"{key.capitalize()} rewards, every agent",
+                        origin="rewards",
+                        contents=[f"+ /rewards/{name}/{key}" for name in agents],
+                    )
+                    for key in extras
+                ],
+                rrb.TimeSeriesView(name="Episode returns (extrinsic)", origin="episode/return"),
             ),
             column_shares=[3, 2],
         ),
@@ -115,7 +173,8 @@ def write_episodes(
     episodes: Sequence[int] | None = None,
     app_id: str = "igx_lite",
     recording_id: str | None = None,
-    layers: Sequence[GridLayer | PathLayer] = (),
+    layers: Sequence[GridLayer | PathLayer | SeriesLayer] = (),
+    default_blueprint: rrb.Blueprint | None = None,
 ) -> Path:
     """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
 
@@ -127,7 +186,8 @@ def write_episodes(
     loop's step counter); there the new episode's reset is what the viewer shows.
     Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
     grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive) and
-    paths (e.g. exploration phases).
+    paths (e.g. exploration phases), and series (e.g. training metrics).
+    ``default_blueprint`` replaces :func:`blueprint` as the layout stored in the file.
 
     The file appears under its name only once complete: it is written beside
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
@@ -145,13 +205,18 @@ def write_episodes(
     try:
         rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
         try:
-            rec.save(tmp, default_blueprint=blueprint(scene))  # before logging anything
-            log_scene(rec, scene, _series_keys(traces))
+            keys = _series_keys(traces)
+            if default_blueprint is None:
+                default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
+            rec.save(tmp, default_blueprint=default_blueprint)  # before logging anything
+            log_scene(rec, scene, keys)
             for trace, start, episode in zip(traces, starts, episode_ids):
                 log_episode(rec, scene, trace, start, episode)
             for layer in layers:
                 if isinstance(layer, PathLayer):
-                    log_path(rec, scene, layer)
+                    log_path(rec, scene, layer, _rgb8(agent_colors(scene)))
+                elif isinstance(layer, SeriesLayer):
+                    log_series(rec, layer)
                 else:
                     log_layer(rec, layer)
             rec.flush()
@@ -173,17 +238,19 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
 
     ``series_keys``: the reward series, ``"extrinsic"`` and the keys of the traces' extras.
     """
+    log_legend(rec)
     log_arena(rec)
-    rgb = _rgb8(scene.colors)  # (n_entities, 3)
+    rgb = _rgb8(np.concatenate([agent_colors(scene), scene.colors[scene.n_agents :]]))  # (n_entities, 3)
     alpha = np.full((len(rgb), 1), round(255 * VIEW_ALPHA), np.uint8)
     faded = np.concatenate([rgb, alpha], axis=1)  # (n_entities, 4) RGBA
+    roles = role_names(scene)
     for i, name in enumerate(scene.names):
-        kind = "agents" if i < scene.n_agents else "landmarks"
-        rec.log(
-            f"world/{kind}/{name}",
-            rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=name),
-            static=True,
-        )
+        if i < scene.n_agents:
+            entity, label, class_id = f"world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
+        else:
+            entity, label, class_id = f"world/landmarks/{name}", name, LANDMARK
+        style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id)
+        rec.log(entity, style, static=True)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         if scene.view_radius is not None:
             ring = scene.view_radius * UNIT_CIRCLE  # around the origin; log_view_circles moves it
@@ -192,8 +259,23 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
         trail_style = rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i])
         rec.log(f"world/trails/{name}", trail_style, static=True)
         for key in series_keys:
-            rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{name} {key}"), static=True)
-        rec.log(f"episode/return/{name}", rr.SeriesLines(colors=rgb[i], names=f"{name} return"), static=True)
+            rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
+        rec.log(f"episode/return/{name}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} return"), static=True)
+
+
+CLASSES = (
+    (PREDATOR, "predator", PREDATOR_COLORS[0]),
+    (PREY, "prey", PREY_COLORS[0]),
+    (LANDMARK, "landmark", (0.25, 0.25, 0.25)),
+    *CELL_CLASSES,
+)
+"""The annotation context's classes of the game: (class id, label, colour)."""
+
+
+def log_legend(rec: rr.RecordingStream, classes=CLASSES) -> None:
+    """The annotation context at the root: every entity with a class id shows its label on hover."""
+    context = rr.AnnotationContext([(i, label, _rgb8(color)) for i, label, color in classes])
+    rec.log("/", context, static=True)
 
 
 def log_arena(rec: rr.RecordingStream) -> None:
@@ -217,7 +299,7 @@ def log_episode(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, star
 def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each agent's position at every frame (its radius and colour are static)."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
-        positions = trace.positions[:, i]  # (T + 1, 2): one point per frame
+        positions = view_xy(trace.positions[:, i])  # (T + 1, 2): one point per frame
         columns = rr.Points2D.columns(positions=positions)
         rec.send_columns(f"world/agents/{name}", indexes=times, columns=columns)
 
@@ -225,7 +307,7 @@ def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times
 def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """Each landmark's position, once, at the episode's reset: landmarks never move within it."""
     for j in range(scene.n_agents, len(scene.names)):
-        columns = rr.Points2D.columns(positions=trace.positions[:1, j])  # (1, 2)
+        columns = rr.Points2D.columns(positions=view_xy(trace.positions[:1, j]))  # (1, 2)
         rec.send_columns(f"world/landmarks/{scene.names[j]}", indexes=times, columns=columns)
 
 
@@ -239,7 +321,7 @@ def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace,
     if scene.view_radius is None:
         return
     for i, name in enumerate(scene.names[: scene.n_agents]):
-        xy = trace.positions[:, i]  # (T + 1, 2)
+        xy = view_xy(trace.positions[:, i])  # (T + 1, 2)
         xyz = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)  # transforms are 3D; z = 0
         columns = rr.Transform3D.columns(translation=xyz)
         rec.send_columns(f"world/view/{name}", indexes=times, columns=columns)
@@ -248,7 +330,7 @@ def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace,
 def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
     """At frame t, one strip through the agent's positions at frames max(0, t - TRAIL_FRAMES + 1)..t."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
-        path = trace.positions[:, i]  # (T + 1, 2)
+        path = view_xy(trace.positions[:, i])  # (T + 1, 2)
         strips = [path[max(0, t - TRAIL_FRAMES + 1) : t + 1] for t in range(len(path))]  # one strip per frame
         columns = rr.LineStrips2D.columns(strips=strips)
         rec.send_columns(f"world/trails/{name}", indexes=times, columns=columns)

@@ -1,9 +1,13 @@
-"""Layers drawn over the arena in a recording: coloured grids and paths (plumbing).
+"""Layers drawn over the arena in a recording: coloured grids, paths and series (plumbing).
 
 * :class:`GridLayer`: values on grid cells, e.g. a curiosity map or Go-Explore's archive;
-* :class:`PathLayer`: a path per agent, e.g. an exploration phase, its own segment.
+* :class:`PathLayer`: a path per agent, e.g. an exploration phase, its own segment;
+* :class:`SeriesLayer`: one time series, e.g. an agent's detachment at every evaluation.
 
-Hand them to :func:`igx_lite.recording.write_episodes` as ``layers=[...]``.
+Hand them to :func:`igx_lite.recording.write_episodes` as ``layers=[...]``. Every layer
+sits on the ``global_step`` timeline, and on ``episode`` where it names one; none
+relies on rerun's automatic ``log_time``. Positions are stored with y negated, as
+everything in the arena (see :func:`view_xy`): rerun's 2D views put +y down.
 """
 
 from __future__ import annotations
@@ -17,6 +21,20 @@ from igx_lite.env import Scene
 
 PATH_LINE = 0.008
 """Half-width of a path's line, in arena units (as the recording's trails)."""
+LAYER_DRAW_ORDER = -10.0
+"""Grid cells are drawn under the arena's outline and the agents."""
+
+# Class ids of the recordings' annotation context: hover an entity to read its class.
+PREDATOR, PREY, LANDMARK = 1, 2, 3
+ARCHIVE_CELL, FRONTIER_CELL, POLICY_CELL, DETACHED_CELL, CURIOSITY_CELL = 10, 11, 12, 13, 14
+CELL_CLASSES = (
+    (ARCHIVE_CELL, "archive cell", (0.13, 0.57, 0.55)),
+    (FRONTIER_CELL, "frontier cell: new in the archive", (0.0, 0.85, 1.0)),
+    (POLICY_CELL, "policy cell: visited by the policy", (0.5, 0.5, 0.45)),
+    (DETACHED_CELL, "detached cell: visited, not in the recent window", (1.0, 0.35, 0.0)),
+    (CURIOSITY_CELL, "curiosity map cell", (0.13, 0.57, 0.55)),
+)
+"""The annotation context's classes of grid cells: (class id, label, colour)."""
 
 
 def rgb8(colors: np.ndarray) -> np.ndarray:
@@ -24,14 +42,23 @@ def rgb8(colors: np.ndarray) -> np.ndarray:
     return np.round(np.clip(np.asarray(colors, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
 
 
+def view_xy(xy: np.ndarray) -> np.ndarray:
+    """Game coordinates (..., 2) -> the recording's: y negated, so that +y is up in rerun's 2D views."""
+    return np.asarray(xy, dtype=np.float64) * np.array([1.0, -1.0])
+
+
 @dataclass(frozen=True)
 class GridLayer:
     """Values on grid cells, drawn as coloured squares at ``world/<path>`` from ``global_step`` on.
 
-    ``centers`` (N, 2) cell centres in arena units, ``values`` (N,), ``cell`` the cell's side.
-    Colours run from dark (``vmin``, default the smallest value) to bright (``vmax``).
+    ``centers`` (N, 2) cell centres in arena units (game coordinates), ``values`` (N,),
+    ``cell`` the cell's side. Colours run through ``colormap`` (a matplotlib name) from
+    ``vmin`` (default the smallest value) to ``vmax`` (default the largest); pass both to
+    keep one scale over a whole recording. ``color`` (RGB floats in [0, 1]) paints every
+    cell alike instead. ``episode`` places the layer on the ``episode`` timeline too;
+    ``class_id`` names it in the annotation context. An empty layer (N = 0) clears the
+    previous one.
     """
-
 
     path: str
     global_step: int
@@ -40,6 +67,10 @@ class GridLayer:
     cell: float
     vmin: float | None = None
     vmax: float | None = None
+    colormap: str = "viridis"
+    color: tuple[float, float, float] | None = None
+    episode: int | None = None
+    class_id: int | None = None
 
 
 @dataclass(frozen=True)
@@ -52,27 +83,71 @@ class PathLayer:
     path: str
     global_step: int
     points: np.ndarray
+    episode: int | None = None
 
 
-def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer) -> None:
-    colors = rgb8(scene.colors[: scene.n_agents])
-    rec.set_time("global_step", sequence=int(layer.global_step))
+@dataclass(frozen=True)
+class SeriesLayer:
+    """One time series at ``<path>``: ``values[k]`` at ``global_steps[k]`` (and ``episodes[k]``).
+
+    ``name`` and ``color`` (RGB floats in [0, 1]) style its line and its legend entry.
+    """
+
+    path: str
+    global_steps: np.ndarray
+    values: np.ndarray
+    name: str
+    color: tuple[float, float, float]
+    episodes: np.ndarray | None = None
+
+
+def _indexes(global_steps, episodes) -> list[rr.TimeColumn]:
+    steps = np.atleast_1d(np.asarray(global_steps, dtype=np.int64))
+    indexes = [rr.TimeColumn("global_step", sequence=steps)]
+    if episodes is not None:
+        indexes.append(rr.TimeColumn("episode", sequence=np.atleast_1d(np.asarray(episodes, dtype=np.int64))))
+    return indexes
+
+
+def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer, colors: np.ndarray) -> None:
+    """Each agent's path, one strip; ``colors`` (n_agents, 3) uint8, the agents' colours."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
-        rec.log(f"world/{layer.path}/{name}", rr.LineStrips2D([layer.points[:, i]], colors=colors[i], radii=PATH_LINE))
-    rec.reset_time()
+        entity = f"world/{layer.path}/{name}"
+        rec.log(entity, rr.LineStrips2D.from_fields(colors=colors[i], radii=PATH_LINE), static=True)
+        columns = rr.LineStrips2D.columns(strips=[view_xy(layer.points[:, i])])
+        rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=columns)
 
 
-def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:
-    """A grid layer, as discs (one per cell) coloured with matplotlib's viridis map."""
+def layer_colors(layer: GridLayer) -> np.ndarray:
+    """(N, 3) uint8: the cells' colours, one colour or the colormap over [vmin, vmax]."""
+    values = np.asarray(layer.values, dtype=float)
+    if layer.color is not None:
+        return np.tile(rgb8(layer.color), (len(values), 1))
+    if len(values) == 0:
+        return np.zeros((0, 3), np.uint8)
     from matplotlib import colormaps
 
-    values = np.asarray(layer.values, dtype=float)
     lo = np.nanmin(values) if layer.vmin is None else layer.vmin
     hi = np.nanmax(values) if layer.vmax is None else layer.vmax
     scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
-    colors = (colormaps["viridis"](scaled)[:, :3] * 255).astype(np.uint8)
-    rec.set_time("global_step", sequence=int(layer.global_step))
-    rec.log(f"world/{layer.path}",
-            rr.Points2D(layer.centers, radii=layer.cell / 2, colors=colors, draw_order=-10.0),
-            rr.AnyValues(value=values))  # hover a disc to read its value
-    rec.reset_time()
+    return rgb8(colormaps[layer.colormap](scaled)[:, :3])
+
+
+def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:
+    """A grid layer, as discs (one per cell); hover a disc to read its value and class."""
+    entity = f"world/{layer.path}"
+    style = rr.Points2D.from_fields(radii=layer.cell / 2, draw_order=LAYER_DRAW_ORDER, show_labels=False,
+                                    class_ids=layer.class_id)
+    rec.log(entity, style, static=True)
+    centers = np.asarray(layer.centers, dtype=float).reshape(-1, 2)
+    n = [len(centers)]
+    columns = rr.Points2D.columns(positions=view_xy(centers), colors=layer_colors(layer)).partition(n)
+    rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=columns)
+    values = rr.AnyValues.columns(value=np.asarray(layer.values, dtype=float)).partition(n)
+    rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=values)
+
+
+def log_series(rec: rr.RecordingStream, layer: SeriesLayer) -> None:
+    rec.log(layer.path, rr.SeriesLines(colors=rgb8(layer.color), names=layer.name), static=True)
+    columns = rr.Scalars.columns(scalars=np.asarray(layer.values, dtype=float))
+    rec.send_columns(layer.path, indexes=_indexes(layer.global_steps, layer.episodes), columns=columns)

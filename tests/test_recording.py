@@ -12,7 +12,8 @@ from rerun.chunk import RrdReader
 
 from igx_lite import recording
 from igx_lite.env import GameConfig, TagGame
-from igx_lite.recording import TRAIL_FRAMES, write_episodes
+from igx_lite.recording import TRAIL_FRAMES, agent_colors, role_names, write_episodes
+from igx_lite.recording_layers import view_xy
 from igx_lite.rollout import play_episode, random_policy
 
 STEPS = 10  # steps per episode: 11 frames
@@ -75,7 +76,7 @@ def recorded(episodes, tmp_path_factory):
 # ---------------------------------------------------------------------------
 # The world
 # ---------------------------------------------------------------------------
-def test_recording_holds_every_agent_as_a_circle_per_frame(episodes, recorded):
+def test_recording_holds_every_agent_as_a_circle_per_frame_with_y_up(episodes, recorded):
     scene, traces = episodes
     _, (temporal, static) = recorded
     for i, name in enumerate(scene.names[: scene.n_agents]):
@@ -83,9 +84,25 @@ def test_recording_holds_every_agent_as_a_circle_per_frame(episodes, recorded):
         positions = temporal[entity]["Points2D:positions"]
         assert len(positions) == sum(t.length + 1 for t in traces)  # one row per frame
         expected = np.concatenate([t.positions[:, i] for t in traces])  # (frames, 2)
-        np.testing.assert_allclose(one_each(positions), expected, rtol=1e-6)  # float32 in the file
+        flipped = expected * [1, -1]  # rerun draws +y down: the file holds -y
+        np.testing.assert_allclose(one_each(positions), flipped, rtol=1e-6)  # float32 in the file
         assert static[entity]["Points2D:radii"] == [[pytest.approx(scene.radii[i])]]
-        assert static[entity]["Points2D:colors"] == [[rgba(scene.colors[i])]]
+        assert static[entity]["Points2D:colors"] == [[rgba(agent_colors(scene)[i])]]
+
+
+def test_every_agent_has_its_own_colour_and_a_role_label(episodes, recorded):
+    scene, _ = episodes
+    _, (_, static) = recorded
+    agents = scene.names[: scene.n_agents]
+    colors = {static[f"/world/agents/{name}"]["Points2D:colors"][0][0] for name in agents}
+    assert len(colors) == scene.n_agents
+    labels = [static[f"/world/agents/{name}"]["Points2D:labels"][0][0] for name in agents]
+    assert labels == ["predator 0", "predator 1", "predator 2", "prey"] == role_names(scene)
+    assert static[f"/world/agents/{agents[0]}"]["Points2D:class_ids"] == [[1]]
+    assert static[f"/world/agents/{agents[-1]}"]["Points2D:class_ids"] == [[2]]
+    (context,) = static["/"]["AnnotationContext:context"]  # the legend of classes, at the root
+    labels = {c["class_id"]: c["class_description"]["info"]["label"] for c in context[0]}
+    assert {1: "predator", 2: "prey", 3: "landmark"}.items() <= labels.items()
 
 
 def test_landmarks_are_circles_placed_once_per_episode_at_its_reset(episodes, recorded):
@@ -95,7 +112,7 @@ def test_landmarks_are_circles_placed_once_per_episode_at_its_reset(episodes, re
         entity = f"/world/landmarks/{scene.names[j]}"
         assert temporal[entity]["step"] == [0, 0, 0]  # one row per episode, at its frame 0
         positions = one_each(temporal[entity]["Points2D:positions"])
-        np.testing.assert_allclose(positions, [t.positions[0, j] for t in traces], rtol=1e-6)
+        np.testing.assert_allclose(positions, [view_xy(t.positions[0, j]) for t in traces], rtol=1e-6)
         assert static[entity]["Points2D:radii"] == [[pytest.approx(scene.radii[j])]]
 
 
@@ -107,10 +124,10 @@ def test_view_ring_of_view_radius_moves_with_each_agent(episodes, recorded):
         (ring,) = static[entity]["LineStrips2D:strips"][0]
         np.testing.assert_allclose(np.linalg.norm(ring, axis=1), scene.view_radius, rtol=1e-6)
         assert ring[0] == ring[-1]  # closed
-        faded = rgba(scene.colors[i], alpha=round(255 * recording.VIEW_ALPHA))
+        faded = rgba(agent_colors(scene)[i], alpha=round(255 * recording.VIEW_ALPHA))
         assert static[entity]["LineStrips2D:colors"] == [[faded]]
         translations = one_each(temporal[entity]["Transform3D:translation"])  # (frames, 3)
-        expected = np.concatenate([t.positions[:, i] for t in traces])
+        expected = view_xy(np.concatenate([t.positions[:, i] for t in traces]))
         np.testing.assert_allclose(translations[:, :2], expected, rtol=1e-6)
         assert (translations[:, 2] == 0).all()
 
@@ -130,9 +147,9 @@ def test_trail_at_each_frame_runs_through_the_last_trail_frames_positions(tmp_pa
         rows = temporal[f"/world/trails/{name}"]["LineStrips2D:strips"]
         assert len(rows) == steps + 1  # one strip per frame
         for t, (strip,) in enumerate(rows):
-            expected = trace.positions[max(0, t - TRAIL_FRAMES + 1) : t + 1, i]
+            expected = view_xy(trace.positions[max(0, t - TRAIL_FRAMES + 1) : t + 1, i])
             np.testing.assert_allclose(strip, expected, rtol=1e-6)
-        assert static[f"/world/trails/{name}"]["LineStrips2D:colors"] == [[rgba(scene.colors[i])]]
+        assert static[f"/world/trails/{name}"]["LineStrips2D:colors"] == [[rgba(agent_colors(scene)[i])]]
 
 
 def test_arena_is_the_square_minus_one_to_one_logged_once_as_static(recorded):
@@ -153,8 +170,8 @@ def test_rewards_are_a_series_per_agent_at_frames_1_to_T(episodes, recorded):
         rewards = one_each(temporal[entity]["Scalars:scalars"])
         np.testing.assert_allclose(rewards, np.concatenate([t.rewards[:, i] for t in traces]))
         assert temporal[entity]["step"] == list(range(1, STEPS + 1)) * 3  # rewards[t - 1] sits at frame t
-        assert static[entity]["SeriesLines:names"] == [[f"{name} extrinsic"]]
-        assert static[entity]["SeriesLines:colors"] == [[rgba(scene.colors[i])]]
+        assert static[entity]["SeriesLines:names"] == [[f"{role_names(scene)[i]} extrinsic"]]
+        assert static[entity]["SeriesLines:colors"] == [[rgba(agent_colors(scene)[i])]]
 
 
 def test_every_extras_key_becomes_a_styled_series_per_agent(episodes, recorded):
@@ -165,7 +182,7 @@ def test_every_extras_key_becomes_a_styled_series_per_agent(episodes, recorded):
         intrinsic = one_each(temporal[entity]["Scalars:scalars"])
         np.testing.assert_allclose(intrinsic, traces[1].extras["intrinsic"][:, i])
         assert temporal[entity]["episode"] == [1] * STEPS  # only episode 1 had it
-        assert static[entity]["SeriesLines:names"] == [[f"{name} intrinsic"]]
+        assert static[entity]["SeriesLines:names"] == [[f"{role_names(scene)[i]} intrinsic"]]
 
 
 def test_each_episode_return_is_one_point_at_its_last_frame(episodes, recorded):
@@ -212,6 +229,35 @@ def test_the_file_stores_the_default_blueprint_and_the_given_ids(episodes, tmp_p
     parts = {chunk.entity_path for chunk in reader.stream(store=stored)}
     assert "/time_panel" in parts
     assert any(p.endswith("/VisualBounds2D") for p in parts)  # the arena view's bounds
+
+
+def blueprint_views(path) -> dict:
+    """The stored blueprint's views: entity path of each view -> its columns (name, origin, ...)."""
+    reader = RrdReader(path)
+    (stored,) = reader.blueprints()
+    views = defaultdict(dict)
+    for chunk in reader.stream(store=stored):
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            views[chunk.entity_path][name] = batch.column(name).to_pylist()
+    return views
+
+
+def test_the_arena_view_holds_every_agent_of_every_frame(episodes, tmp_path):
+    scene, traces = episodes
+    far = dataclasses.replace(traces[0], positions=traces[0].positions.copy())
+    far.positions[3, 1] = [-7.5, 2.0]  # a predator far off the arena
+    views = blueprint_views(write_episodes(tmp_path / "far.rrd", scene, [far]))
+    (bounds,) = [v for p, v in views.items() if p.endswith("/VisualBounds2D")]
+    box = bounds["VisualBounds2D:range"][0][0]
+    assert box["x_range"][0] <= -7.5 and box["x_range"][1] >= 7.5 and box["y_range"][0] <= -7.5
+
+
+def test_intrinsic_rewards_have_their_own_plot_apart_from_extrinsic(episodes, recorded):
+    path, _ = recorded
+    names = [v["ViewBlueprint:display_name"][0][0] for v in blueprint_views(path).values() if "ViewBlueprint:display_name" in v]
+    assert "Intrinsic rewards, every agent" in names
+    assert "Predators' extrinsic rewards" in names and "Prey's extrinsic rewards" in names
 
 
 def test_writing_leaves_the_global_recording_alone(episodes, tmp_path):
