@@ -57,6 +57,18 @@ class Coverage:
         self.current = [set() for _ in range(self.n_agents)]
         return row
 
+    def recent_cells(self, agent: int) -> set:
+        """The cells agent ``agent`` visited in the recent window, as of the last :meth:`interval_row`."""
+        return set().union(*(interval[agent] for interval in self.recent))
+
+    def detached_cells(self, agent: int) -> set:
+        """The cells that the last :meth:`interval_row`'s ``detachment`` counts: visited ever, not recently.
+
+        ``len(detached_cells(i)) / len(ever[i])`` is that row's ``detachment_<agent>``
+        (the recent cells are a subset of the cells ever visited).
+        """
+        return self.ever[agent] - self.recent_cells(agent)
+
     def state_dict(self) -> dict:
         as_list = lambda cells: sorted(cells)  # noqa: E731  (lists of int pairs: plain data)
         return {"ever": [as_list(c) for c in self.ever], "current": [as_list(c) for c in self.current],

@@ -59,9 +59,8 @@ from igx_lite.recording_layers import (
     GridLayer,
     PathLayer,
     SeriesLayer,
-    log_layer,
-    log_path,
-    log_series,
+    TextLayer,
+    log_layers,
     view_xy,
 )
 from igx_lite.recording_layers import rgb8 as _rgb8
@@ -173,7 +172,7 @@ def write_episodes(
     episodes: Sequence[int] | None = None,
     app_id: str = "igx_lite",
     recording_id: str | None = None,
-    layers: Sequence[GridLayer | PathLayer | SeriesLayer] = (),
+    layers: Sequence[GridLayer | PathLayer | SeriesLayer | TextLayer] = (),
     default_blueprint: rrb.Blueprint | None = None,
 ) -> Path:
     """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
@@ -212,13 +211,7 @@ def write_episodes(
             log_scene(rec, scene, keys)
             for trace, start, episode in zip(traces, starts, episode_ids):
                 log_episode(rec, scene, trace, start, episode)
-            for layer in layers:
-                if isinstance(layer, PathLayer):
-                    log_path(rec, scene, layer, _rgb8(agent_colors(scene)))
-                elif isinstance(layer, SeriesLayer):
-                    log_series(rec, layer)
-                else:
-                    log_layer(rec, layer)
+            log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
             rec.flush()
         except RuntimeError as err:  # rerun's file writer stopped, e.g. on a full disk
             raise _write_error(path, err) from None

@@ -2,7 +2,8 @@
 
 * :class:`GridLayer`: values on grid cells, e.g. a curiosity map or Go-Explore's archive;
 * :class:`PathLayer`: a path per agent, e.g. an exploration phase, its own segment;
-* :class:`SeriesLayer`: one time series, e.g. an agent's detachment at every evaluation.
+* :class:`SeriesLayer`: one time series, e.g. an agent's detachment at every evaluation;
+* :class:`TextLayer`: a Markdown document, e.g. a legend.
 
 Hand them to :func:`igx_lite.recording.write_episodes` as ``layers=[...]``. Every layer
 sits on the ``global_step`` timeline, and on ``episode`` where it names one; none
@@ -101,6 +102,14 @@ class SeriesLayer:
     episodes: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class TextLayer:
+    """A static Markdown document at ``<path>``, e.g. a legend shown beside the views."""
+
+    path: str
+    markdown: str
+
+
 def _indexes(global_steps, episodes) -> list[rr.TimeColumn]:
     steps = np.atleast_1d(np.asarray(global_steps, dtype=np.int64))
     indexes = [rr.TimeColumn("global_step", sequence=steps)]
@@ -109,11 +118,28 @@ def _indexes(global_steps, episodes) -> list[rr.TimeColumn]:
     return indexes
 
 
-def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer, colors: np.ndarray) -> None:
+def log_layers(rec: rr.RecordingStream, scene: Scene, layers, colors: np.ndarray) -> None:
+    """Every layer; each entity's style (static) once, at its first layer. ``colors``: the agents' (A, 3) uint8."""
+    styled = set()
+    for layer in layers:
+        style = layer.path not in styled
+        styled.add(layer.path)
+        if isinstance(layer, PathLayer):
+            log_path(rec, scene, layer, colors, style)
+        elif isinstance(layer, SeriesLayer):
+            log_series(rec, layer, style)
+        elif isinstance(layer, TextLayer):
+            log_text(rec, layer)
+        else:
+            log_layer(rec, layer, style)
+
+
+def log_path(rec: rr.RecordingStream, scene: Scene, layer: PathLayer, colors: np.ndarray, style: bool = True) -> None:
     """Each agent's path, one strip; ``colors`` (n_agents, 3) uint8, the agents' colours."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         entity = f"world/{layer.path}/{name}"
-        rec.log(entity, rr.LineStrips2D.from_fields(colors=colors[i], radii=PATH_LINE), static=True)
+        if style:
+            rec.log(entity, rr.LineStrips2D.from_fields(colors=colors[i], radii=PATH_LINE), static=True)
         columns = rr.LineStrips2D.columns(strips=[view_xy(layer.points[:, i])])
         rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=columns)
 
@@ -133,21 +159,25 @@ def layer_colors(layer: GridLayer) -> np.ndarray:
     return rgb8(colormaps[layer.colormap](scaled)[:, :3])
 
 
-def log_layer(rec: rr.RecordingStream, layer: GridLayer) -> None:
+def log_layer(rec: rr.RecordingStream, layer: GridLayer, style: bool = True) -> None:
     """A grid layer, as discs (one per cell); hover a disc to read its value and class."""
     entity = f"world/{layer.path}"
-    style = rr.Points2D.from_fields(radii=layer.cell / 2, draw_order=LAYER_DRAW_ORDER, show_labels=False,
-                                    class_ids=layer.class_id)
-    rec.log(entity, style, static=True)
+    if style:
+        rec.log(entity, rr.Points2D.from_fields(radii=layer.cell / 2, draw_order=LAYER_DRAW_ORDER,
+                                                show_labels=False, class_ids=layer.class_id), static=True)
     centers = np.asarray(layer.centers, dtype=float).reshape(-1, 2)
     n = [len(centers)]
-    columns = rr.Points2D.columns(positions=view_xy(centers), colors=layer_colors(layer)).partition(n)
-    rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=columns)
-    values = rr.AnyValues.columns(value=np.asarray(layer.values, dtype=float)).partition(n)
-    rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=values)
+    points = rr.Points2D.columns(positions=view_xy(centers), colors=layer_colors(layer)).partition(n)
+    values = rr.AnyValues.columns(value=np.asarray(layer.values, dtype=float)).partition(n)  # shown on hover
+    rec.send_columns(entity, indexes=_indexes(layer.global_step, layer.episode), columns=[*points, *values])
 
 
-def log_series(rec: rr.RecordingStream, layer: SeriesLayer) -> None:
-    rec.log(layer.path, rr.SeriesLines(colors=rgb8(layer.color), names=layer.name), static=True)
+def log_series(rec: rr.RecordingStream, layer: SeriesLayer, style: bool = True) -> None:
+    if style:
+        rec.log(layer.path, rr.SeriesLines(colors=rgb8(layer.color), names=layer.name), static=True)
     columns = rr.Scalars.columns(scalars=np.asarray(layer.values, dtype=float))
     rec.send_columns(layer.path, indexes=_indexes(layer.global_steps, layer.episodes), columns=columns)
+
+
+def log_text(rec: rr.RecordingStream, layer: TextLayer) -> None:
+    rec.log(layer.path, rr.TextDocument(layer.markdown, media_type=rr.MediaType.MARKDOWN), static=True)

@@ -1,21 +1,33 @@
-"""Recording a training run: episodes, exploration phases, archives and the policy's cells (notebook 03).
+"""Recording a training run: episodes, exploration phases, archives, the policy's cells and detachment (notebook 03).
 
 Hand a :class:`TrainingRecorder` to ``Trainer.train(on_episode=...)``; every
 ``every`` episodes it keeps the training episode and, for I-Go-Explore, the
-exploration phase that followed it, and a picture of the cells at that moment:
+exploration phase that followed it, and a picture of the cells at that moment;
+at every evaluation it keeps the cells that the detachment measure counts:
 
 * ``world/agents/...``: the training episode, on the game's usual entities;
 * ``world/exploration/<agent>``: the exploration phase's path from the cell it
   returned to, its own segment, shown until the next recorded phase;
-* ``world/archive/<agent>``: every cell of the agent's archive, coloured by the
-  training episode in which it was found (dark: early, bright: recent);
-* ``world/frontier/<agent>``: the archive's cells found since the previous picture;
+* ``world/archive/<agent>``: every cell of the agent's archive, coloured (viridis)
+  by the training episode in which it was found, on one scale from 0 to the
+  run's last episode (dark: early, bright: late);
+* ``world/frontier/<agent>``: the archive's cells found since the previous picture,
+  in one colour (cyan);
 * ``world/policy_cells/<agent>``: the arena cells the agent's own policy has ever
-  visited, coloured by how long ago it last went there (bright: abandoned long
-  ago). Under curiosity alone, watch the bright part grow: detachment.
+  visited, coloured (cividis) by how many episodes ago it last went there, on one
+  scale from 0 to the run's length (dark blue: lately, yellow: long ago);
+* ``world/policy_cells/<agent>/detached``: the **detachment layer**, in one warning
+  colour (orange): the cells the policy has visited but not within the recent
+  window, exactly the cells that ``detachment_<agent>`` of ``metrics.csv`` counts
+  (:meth:`igx_lite.detachment.Coverage.detached_cells`), one picture per evaluation;
+* ``metrics/<agent>/<key>``: per agent, at every evaluation, ``detachment``,
+  ``cells_ever``, ``cells_recent`` and (I-Go-Explore) ``archive_size``;
+* ``legend``: what every colour means.
 
-Everything sits on the ``global_step`` timeline (training steps, exploration
-included), so a reader scrubs through training and watches the cells change.
+Everything sits on the ``episode`` timeline (the default one: the training
+episode) and on ``global_step`` (training steps, exploration included). The
+default layout (:func:`training_blueprint`) has a row per agent: its archive,
+its policy's cells and its detached cells in separate views, and its metrics.
 """
 
 from __future__ import annotations
@@ -23,14 +35,48 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from igx_lite.recording import GridLayer, PathLayer, write_episodes
+import rerun.blueprint as rrb
+
+from igx_lite.env import Scene
+from igx_lite.recording import VIEW_BOUNDS_HALF, VIEW_MARGIN, role_names, write_episodes
+from igx_lite.recording_layers import (
+    ARCHIVE_CELL,
+    DETACHED_CELL,
+    FRONTIER_CELL,
+    POLICY_CELL,
+    GridLayer,
+    PathLayer,
+    SeriesLayer,
+    TextLayer,
+)
 from igx_lite.rollout import EpisodeTrace
+
+ARCHIVE_COLORMAP = "viridis"
+"""The archive's cells, by the episode in which they were found."""
+POLICY_COLORMAP = "cividis"
+"""The policy's cells, by how many episodes ago the policy last went there."""
+FRONTIER_COLOR = (0.0, 0.85, 1.0)
+"""Cells new in the archive since the previous picture (cyan)."""
+DETACHED_COLOR = (1.0, 0.35, 0.0)
+"""The warning colour of the detachment layer (orange)."""
+METRICS = {  # key of metrics.csv (without the agent) -> colour of its line
+    "detachment": DETACHED_COLOR,
+    "cells_ever": (0.35, 0.35, 0.35),
+    "cells_recent": (0.2, 0.45, 0.85),
+    "archive_size": (0.13, 0.57, 0.55),
+}
+"""The time series recorded per agent at every evaluation, one colour per meaning."""
 
 
 def _visibility(positions: np.ndarray, n_agents: int, radius) -> np.ndarray:
     """(T + 1, A, E) who sees whom, from positions (for the trace; the recording draws view circles)."""
     d = np.linalg.norm(positions[:, None, :, :] - positions[:, :n_agents, None, :], axis=-1)
     return d <= (np.inf if radius is None else radius)
+
+
+def _centers(cells, size: float) -> np.ndarray:
+    """(N, 2) centres of grid cells (integer pairs) of side ``size``."""
+    return (np.array(sorted(cells), dtype=float).reshape(-1, 2) + 0.5) * size
 
 
 class TrainingRecorder:
@@ -40,8 +86,13 @@ class TrainingRecorder:
         self.every = every
         self.traces, self.starts, self.episodes, self.layers, self.paths = [], [], [], [], []
         self._known = None  # archive cells at the previous picture, per agent
+        self._step_at = {}  # trainer.episode -> global step (exploration included) when it was reached
+        self._rows = 0  # evaluation rows of trainer.metrics already pictured
+        self.detached = {}  # evaluation episode -> the detached cells of each agent, as pictured
 
     def __call__(self, trainer) -> None:
+        self._detachment(trainer)  # the evaluation after the previous episode, if there was one
+        self._step_at[trainer.episode] = trainer.env_steps + trainer.explore_steps
         episode = trainer.episode - 1  # the episode that just ended
         if episode % self.every:
             return
@@ -54,38 +105,128 @@ class TrainingRecorder:
         self._picture(trainer, episode, after)
         phase = ep["phase"]
         if phase is not None and phase["steps"] > 0:
-            self.paths.append((after, phase["positions"][:, : game.n_agents]))
+            self.paths.append((after, episode, phase["positions"][:, : game.n_agents]))
+
+    def _detachment(self, trainer) -> None:
+        """At a new evaluation: each agent's detached cells, as the newest metrics row counted them.
+
+        Between two evaluations the coverage's ``ever`` and ``recent`` stand still, so
+        they describe the newest row until the next one is written.
+        """
+        if len(trainer.metrics) == self._rows:
+            return
+        self._rows = len(trainer.metrics)
+        evaluation = trainer.metrics[-1]["episode"]
+        step = self._step_at.get(evaluation, trainer.env_steps + trainer.explore_steps)
+        coverage, size = trainer.coverage, trainer.config.goexplore.cell_size
+        self.detached[evaluation] = []
+        for i, name in enumerate(trainer.game.agent_names):
+            cells = coverage.detached_cells(i)
+            self.detached[evaluation].append(cells)
+            last = np.array([coverage.last_seen[i].get(c, -1) for c in sorted(cells)], dtype=float)
+            self.layers.append(GridLayer(f"policy_cells/{name}/detached", step, _centers(cells, size), last, size,
+                                         color=DETACHED_COLOR, episode=evaluation, class_id=DETACHED_CELL))
 
     def _picture(self, trainer, episode: int, step: int) -> None:
-        size = trainer.config.goexplore.cell_size
+        size, last = trainer.config.goexplore.cell_size, float(trainer.config.episodes)
         names = trainer.game.agent_names
         for i, name in enumerate(names):
             seen = trainer.coverage.last_seen[i]
-            if seen:
-                cells = np.array(list(seen), dtype=float)
-                age = episode - np.array(list(seen.values()), dtype=float)
-                self.layers.append(GridLayer(f"policy_cells/{name}", step, (cells + 0.5) * size, age, size, vmin=0.0))
+            cells = sorted(seen)
+            age = episode - np.array([seen[c] for c in cells], dtype=float)
+            self.layers.append(GridLayer(f"policy_cells/{name}", step, _centers(cells, size), age, size, vmin=0.0,
+                                         vmax=last, colormap=POLICY_COLORMAP, episode=episode, class_id=POLICY_CELL))
         if trainer.explorer is None:
             return
         known = []
         for i, (name, archive) in enumerate(zip(names, trainer.explorer.archives)):
-            cells = list(archive.entries)
+            cells = sorted(archive.entries)
             known.append(set(cells))
-            if not cells:
-                continue
-            centers = (np.array(cells, dtype=float) + 0.5) * size
             found = np.array([archive.entries[c].found for c in cells], dtype=float)
-            self.layers.append(GridLayer(f"archive/{name}", step, centers, found, size, vmin=0.0,
-                                         vmax=float(trainer.config.episodes)))
+            self.layers.append(GridLayer(f"archive/{name}", step, _centers(cells, size), found, size, vmin=0.0,
+                                         vmax=last, colormap=ARCHIVE_COLORMAP, episode=episode,
+                                         class_id=ARCHIVE_CELL))
             new = [c for c in cells if self._known is None or c not in self._known[i]]
-            if new:
-                self.layers.append(GridLayer(f"frontier/{name}", step, (np.array(new, dtype=float) + 0.5) * size,
-                                             np.ones(len(new)), size, vmin=0.0, vmax=1.0))
+            self.layers.append(GridLayer(f"frontier/{name}", step, _centers(new, size), np.ones(len(new)), size,
+                                         color=FRONTIER_COLOR, episode=episode, class_id=FRONTIER_CELL))
         self._known = known
 
+    def _metrics(self, trainer) -> list[SeriesLayer]:
+        """Per agent and key of :data:`METRICS`, its value at every evaluation this recorder saw."""
+        rows = [row for row in trainer.metrics if row["episode"] in self._step_at]
+        steps = np.array([self._step_at[row["episode"]] for row in rows], dtype=np.int64)
+        episodes = np.array([row["episode"] for row in rows], dtype=np.int64)
+        series = []
+        for name, role in zip(trainer.game.agent_names, role_names(trainer.game.scene())):
+            for key, color in METRICS.items():
+                if rows and f"{key}_{name}" in rows[0]:
+                    values = np.array([row[f"{key}_{name}"] for row in rows], dtype=float)
+                    series.append(SeriesLayer(f"metrics/{name}/{key}", steps, values, f"{role} {key}", color, episodes))
+        return series
+
     def write(self, path: str | Path, trainer) -> Path:
-        """Write what was kept to ``path`` (an .rrd file), with exploration phases as their own segments."""
-        paths = [PathLayer("exploration", step, points) for step, points in self.paths]
-        return write_episodes(path, trainer.game.scene(), self.traces, global_steps=self.starts,
-                              episodes=self.episodes, layers=self.layers + paths,
-                              recording_id=f"training/{trainer.config.method}/{trainer.config.seed}")
+        """Write what was kept to ``path`` (an .rrd file), with :func:`training_blueprint` as its layout."""
+        self._step_at[trainer.episode] = trainer.env_steps + trainer.explore_steps
+        self._detachment(trainer)  # the evaluation at the end of training
+        scene = trainer.game.scene()
+        paths = [PathLayer("exploration", step, points, episode) for step, episode, points in self.paths]
+        archive = [layer.centers for layer in self.layers if layer.path.startswith("archive/") and len(layer.centers)]
+        half = VIEW_BOUNDS_HALF if not archive else max(VIEW_BOUNDS_HALF, VIEW_MARGIN * np.abs(np.concatenate(archive)).max())
+        layout = training_blueprint(scene, trainer.explorer is not None, trainer.config.episodes, half)
+        legend = TextLayer("legend", legend_text(trainer.config.episodes, trainer.explorer is not None))
+        return write_episodes(path, scene, self.traces, global_steps=self.starts, episodes=self.episodes,
+                              layers=self.layers + paths + self._metrics(trainer) + [legend],
+                              recording_id=f"training/{trainer.config.method}/{trainer.config.seed}",
+                              default_blueprint=layout)
+
+
+def legend_text(episodes: int, has_archive: bool) -> str:
+    """The legend beside the views: what each colour means, and its fixed scale."""
+    lines = ["## Legend", "", "Scales are fixed over the whole run. +y is up.", ""]
+    if has_archive:
+        lines += [f"- **Archive** ({ARCHIVE_COLORMAP}): episode the cell was found, 0 (dark) to {episodes} (bright).",
+                  "- **Frontier** (cyan): cells new in the archive since the previous picture.",
+                  "- **Exploration**: the phase after the recorded episode, in the agent's colour."]
+    lines += [f"- **Policy cells** ({POLICY_COLORMAP}): episodes since the policy last went there, "
+              f"0 (dark blue) to {episodes} (yellow); arena cells only.",
+              "- **Detached cells** (orange): visited by the policy, but not in the recent window: "
+              "the cells that `detachment` counts (detachment = detached / cells ever).",
+              "- Agents: predators red, magenta, violet; the prey green. Hover any disc for its class and value."]
+    return "\n".join(lines)
+
+
+def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_half: float) -> rrb.Blueprint:
+    """A row per agent: its archive (I-Go-Explore), its policy's cells and its detached cells in separate
+    views, then its detachment and cell counts; the legend on the right; the ``episode`` timeline."""
+    arena = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
+    wide = [-archive_half, archive_half]
+    scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
+    rows = []
+    for name, role in zip(scene.names[: scene.n_agents], role_names(scene)):
+        views = []
+        if has_archive:
+            views.append(rrb.Spatial2DView(
+                name=f"{role}: archive ({ARCHIVE_COLORMAP}: episode found, 0-{episodes}), frontier (cyan)",
+                origin="world", contents=[*scenery, f"+ /world/archive/{name}", f"+ /world/frontier/{name}",
+                                          f"+ /world/exploration/{name}"],
+                visual_bounds=rrb.VisualBounds2D(x_range=wide, y_range=wide)))
+        views.append(rrb.Spatial2DView(
+            name=f"{role}: policy cells ({POLICY_COLORMAP}: episodes since last visit, 0-{episodes})",
+            origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}"],
+            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)))
+        views.append(rrb.Spatial2DView(
+            name=f"{role}: detached cells (orange: visited, not recently)",
+            origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}/detached"],
+            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)))
+        counts = [f"+ /metrics/{name}/{key}" for key in METRICS if key != "detachment"]
+        views.append(rrb.Vertical(
+            rrb.TimeSeriesView(name=f"{role}: detachment", origin="metrics",
+                               contents=[f"+ /metrics/{name}/detachment"]),
+            rrb.TimeSeriesView(name=f"{role}: cells ever, recent" + (", archive size" if has_archive else ""),
+                               origin="metrics", contents=counts)))
+        rows.append(rrb.Horizontal(*views))
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(*rows), rrb.TextDocumentView(name="Legend", origin="legend"),
+                       column_shares=[6, 1]),
+        rrb.TimePanel(timeline="episode"),
+    )

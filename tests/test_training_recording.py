@@ -1,9 +1,14 @@
-"""Recording a training run: episodes, exploration segments, archive, frontier and the policy's cells."""
+"""Recording a training run: episodes, exploration segments, archive, frontier, the policy's cells and detachment."""
 
+from collections import defaultdict
+
+import numpy as np
+import pytest
 from rerun.chunk import RrdReader
 
+from igx_lite.detachment import Coverage
 from igx_lite.env import GameConfig
-from igx_lite.goexplore import GoExploreConfig
+from igx_lite.goexplore import ARENA, GoExploreConfig, cells_of
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.train import TrainConfig, Trainer
 from igx_lite.training_recording import TrainingRecorder
@@ -11,31 +16,148 @@ from igx_lite.training_recording import TrainingRecorder
 TINY = TrainConfig(method="igx", episodes=6, seed=0, game=GameConfig(max_steps=12), eval_every=2, eval_episodes=1,
                    test_episodes=1, checkpoint_every=2, goexplore=GoExploreConfig(explore_steps=7),
                    maddpg=MADDPGConfig(hidden=8, batch_size=16, warmup=16, update_every=4))
+# rerun turns a malformed log call into a warning and drops the data; here it fails the test.
+pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
+WINDOW = 1  # evaluation intervals that count as recent in the runs below: short, so that some cells are detached
 
 
 def rows_by_entity(path):
-    rows = {}
+    """Entity path -> its temporal rows (static styles left out)."""
+    rows = defaultdict(int)
     for chunk in RrdReader(path).stream():
-        rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+        if not chunk.is_static:
+            rows[chunk.entity_path] += chunk.num_rows
     return rows
 
 
-def test_an_igx_training_recording_shows_episodes_exploration_archive_frontier_and_policy_cells(tmp_path):
-    trainer, recorder = Trainer(TINY), TrainingRecorder(every=2)
-    trainer.train(progress=False, on_episode=recorder)
+def temporal_columns(path, entity):
+    """The columns of ``entity``'s temporal chunks, joined in file order."""
+    columns = defaultdict(list)
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                columns[name] += batch.column(name).to_pylist()
+    return columns
+
+
+def blueprint_views(path):
+    """The stored blueprint: entity path -> its columns."""
+    reader = RrdReader(path)
+    (stored,) = reader.blueprints()
+    parts = defaultdict(dict)
+    for chunk in reader.stream(store=stored):
+        batch = chunk.to_record_batch()
+        parts[chunk.entity_path].update({name: batch.column(name).to_pylist() for name in batch.schema.names})
+    return parts
+
+
+def train_and_record(config, every, tmp_path):
+    """``(trainer, recorder, path, positions)``: a run recorded with a short recent window, and the
+    positions (T + 1, E, 2) of every training episode, kept beside the recorder."""
+    trainer, recorder, positions = Trainer(config), TrainingRecorder(every=every), []
+    trainer.coverage = Coverage(trainer.game.n_agents, config.goexplore.cell_size, window=WINDOW)
+
+    def on_episode(t):
+        positions.append(t.last_episode["positions"])
+        recorder(t)
+
+    trainer.train(progress=False, on_episode=on_episode)
+    return trainer, recorder, recorder.write(tmp_path / "train.rrd", trainer), positions
+
+
+@pytest.fixture(scope="module")
+def igx_run(tmp_path_factory):
+    return train_and_record(TINY, 2, tmp_path_factory.mktemp("igx"))
+
+
+def test_an_igx_training_recording_shows_episodes_exploration_archive_frontier_and_policy_cells(igx_run):
+    trainer, recorder, path, _ = igx_run
     assert recorder.episodes == [0, 2, 4]
     assert recorder.starts == [0, 2 * (12 + 7), 4 * (12 + 7)], "episodes sit at their global step, exploration included"
-    rows = rows_by_entity(recorder.write(tmp_path / "train.rrd", trainer))
+    rows = rows_by_entity(path)
     for name in trainer.game.agent_names:
         assert rows[f"/world/agents/{name}"] >= 3 * 13
         assert rows[f"/world/exploration/{name}"] == 3
-        assert rows[f"/world/archive/{name}"] == 3 and rows[f"/world/policy_cells/{name}"] >= 1
-        assert rows.get(f"/world/frontier/{name}", 0) >= 1
+        assert rows[f"/world/archive/{name}"] == 3 and rows[f"/world/policy_cells/{name}"] == 3
+        assert rows[f"/world/frontier/{name}"] == 3  # an empty picture clears the previous frontier
+        assert rows[f"/world/policy_cells/{name}/detached"] == len(trainer.metrics)  # one per evaluation
 
 
-def test_an_icm_training_recording_has_no_archive_but_the_policy_cells(tmp_path):
-    trainer, recorder = Trainer(TINY.with_(method="icm")), TrainingRecorder(every=3)
-    trainer.train(progress=False, on_episode=recorder)
-    rows = rows_by_entity(recorder.write(tmp_path / "icm.rrd", trainer))
+def test_the_detachment_layer_holds_exactly_the_cells_the_detachment_measure_counts(igx_run):
+    trainer, recorder, path, positions = igx_run
+    size, evaluations = TINY.goexplore.cell_size, [row["episode"] for row in trainer.metrics]
+    assert evaluations == [2, 4, 6]
+    names = trainer.game.agent_names
+    for i, name in enumerate(names):
+        columns = temporal_columns(path, f"/world/policy_cells/{name}/detached")
+        assert columns["episode"] == evaluations
+        ever, counted = set(), 0
+        for k, (evaluation, row) in enumerate(zip(evaluations, trainer.metrics)):
+            # The measure, recomputed from the episodes: arena cells of the interval, of all intervals so far.
+            intervals = [positions[e][:, i] for e in range(evaluation - TINY.eval_every, evaluation)]
+            cells = set()
+            for xy in intervals:
+                inside = np.all(np.abs(xy) < ARENA, axis=1)
+                cells |= set(map(tuple, cells_of(xy[inside], size).tolist()))
+            ever |= cells
+            detached = ever - cells  # WINDOW = 1: only this interval is recent
+            counted += len(detached)
+            stored = np.array(columns["Points2D:positions"][k]).reshape(-1, 2) * [1, -1]  # back to the game's y
+            stored_cells = set(map(tuple, np.floor(stored / size + 1e-6).astype(int).tolist()))
+            assert stored_cells == detached, (name, evaluation)
+            assert row[f"detachment_{name}"] == pytest.approx(len(detached) / len(ever))
+        assert recorder.detached[evaluations[-1]][i] == trainer.coverage.detached_cells(i)
+    assert counted > 0, "the run should detach from some cells, or this test checks nothing"
+
+
+def test_metrics_are_series_per_agent_at_every_evaluation(igx_run):
+    trainer, _, path, _ = igx_run
+    for name in trainer.game.agent_names:
+        for key in ("detachment", "cells_ever", "cells_recent", "archive_size"):
+            columns = temporal_columns(path, f"/metrics/{name}/{key}")
+            assert columns["episode"] == [row["episode"] for row in trainer.metrics]
+            values = [scalars[0] for scalars in columns["Scalars:scalars"]]
+            assert values == pytest.approx([row[f"{key}_{name}"] for row in trainer.metrics])
+
+
+def test_every_layer_sits_on_the_episode_and_global_step_timelines_and_none_on_log_time(igx_run):
+    _, _, path, _ = igx_run
+    for chunk in RrdReader(path).stream():
+        if chunk.is_static:
+            continue
+        timelines = set(chunk.to_record_batch().schema.names)
+        assert {"episode", "global_step"} <= timelines, chunk.entity_path
+        assert "log_time" not in timelines and "log_tick" not in timelines, chunk.entity_path
+
+
+def test_layers_keep_one_colour_scale_over_the_whole_run(igx_run):
+    _, recorder, _, _ = igx_run
+    scales = {(layer.path.split("/")[0], layer.colormap, layer.vmin, layer.vmax, layer.color) for layer in recorder.layers}
+    assert {s for s in scales if s[0] in ("archive", "policy_cells") and s[4] is None} == {
+        ("archive", "viridis", 0.0, 6.0, None), ("policy_cells", "cividis", 0.0, 6.0, None)}
+    detached = {layer.color for layer in recorder.layers if layer.path.endswith("/detached")}
+    assert len(detached) == 1  # one warning colour
+
+
+def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detached_cells_apart(igx_run):
+    trainer, _, path, _ = igx_run
+    parts = blueprint_views(path)
+    names = [p["ViewBlueprint:display_name"][0][0] for p in parts.values() if "ViewBlueprint:display_name" in p]
+    for role in ("predator 0", "predator 1", "predator 2", "prey"):
+        for view in ("archive", "policy cells", "detached cells", "detachment"):
+            assert sum(n.startswith(f"{role}: {view}") for n in names) == 1, (role, view)
+    assert "Legend" in names
+    assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == [["episode"]]
+    queries = [q for p in parts.values() for q in p.get("ViewContents:query", [[]])[0]]
+    assert "+ /world/policy_cells/agent_0/detached" in queries and "+ /world/policy_cells/agent_0" in queries
+
+
+def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detachment(tmp_path):
+    trainer, _, path, _ = train_and_record(TINY.with_(method="icm"), 3, tmp_path)
+    rows = rows_by_entity(path)
     assert not any("archive" in e or "exploration" in e for e in rows)
-    assert rows["/world/policy_cells/agent_0"] >= 1
+    assert rows["/world/policy_cells/agent_0"] >= 1 and rows["/world/policy_cells/agent_0/detached"] == 3
+    names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
+             if "ViewBlueprint:display_name" in p]
+    assert not any("archive" in n for n in names) and any(n.startswith("prey: detached cells") for n in names)
