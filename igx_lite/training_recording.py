@@ -14,8 +14,9 @@ at every evaluation it keeps the cells that the detachment measure counts:
 * ``world/frontier/<agent>``: the archive's cells found since the previous picture,
   in one colour (cyan);
 * ``world/policy_cells/<agent>``: the arena cells the agent's own policy has ever
-  visited, coloured (cividis) by how many episodes ago it last went there, on one
-  scale from 0 to the run's length (dark blue: lately, yellow: long ago);
+  visited, coloured (magma, as in notebook 03's figure) by how many episodes ago it
+  last went there, on one scale from 0 to the run's length (dark: lately, bright:
+  long ago);
 * ``world/policy_cells/<agent>/detached``: the **detachment layer**, in one warning
   colour (orange): the cells the policy has visited but not within the recent
   window, exactly the cells that ``detachment_<agent>`` of ``metrics.csv`` counts
@@ -53,7 +54,7 @@ from igx_lite.rollout import EpisodeTrace
 
 ARCHIVE_COLORMAP = "viridis"
 """The archive's cells, by the episode in which they were found."""
-POLICY_COLORMAP = "cividis"
+POLICY_COLORMAP = "magma"
 """The policy's cells, by how many episodes ago the policy last went there."""
 FRONTIER_COLOR = (0.0, 0.85, 1.0)
 """Cells new in the archive since the previous picture (cyan)."""
@@ -188,7 +189,7 @@ def legend_text(episodes: int, has_archive: bool) -> str:
                   "- **Frontier** (cyan): cells new in the archive since the previous picture.",
                   "- **Exploration**: the phase after the recorded episode, in the agent's colour."]
     lines += [f"- **Policy cells** ({POLICY_COLORMAP}): episodes since the policy last went there, "
-              f"0 (dark blue) to {episodes} (yellow); arena cells only.",
+              f"0 (dark) to {episodes} (bright); arena cells only.",
               "- **Detached cells** (orange): visited by the policy, but not in the recent window: "
               "the cells that `detachment` counts (detachment = detached / cells ever).",
               "- Agents: predators red, magenta, violet; the prey green. Hover any disc for its class and value."]

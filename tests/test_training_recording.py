@@ -135,7 +135,7 @@ def test_layers_keep_one_colour_scale_over_the_whole_run(igx_run):
     _, recorder, _, _ = igx_run
     scales = {(layer.path.split("/")[0], layer.colormap, layer.vmin, layer.vmax, layer.color) for layer in recorder.layers}
     assert {s for s in scales if s[0] in ("archive", "policy_cells") and s[4] is None} == {
-        ("archive", "viridis", 0.0, 6.0, None), ("policy_cells", "cividis", 0.0, 6.0, None)}
+        ("archive", "viridis", 0.0, 6.0, None), ("policy_cells", "magma", 0.0, 6.0, None)}
     detached = {layer.color for layer in recorder.layers if layer.path.endswith("/detached")}
     assert len(detached) == 1  # one warning colour
 
