@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test.
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast lab reproduce bench clean
+.PHONY: venv test test-fast notebooks lab reproduce bench clean
 
 venv: $(STAMP)
 
@@ -22,6 +22,13 @@ test: $(STAMP)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
+
+# Re-execute every notebook in full mode (IGX_SMOKE unset) and store its outputs in place.
+notebooks: $(STAMP)
+	cd notebooks && for nb in *.ipynb; do \
+		env -u IGX_SMOKE ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
+			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
+	done
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks/
