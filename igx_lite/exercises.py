@@ -10,7 +10,8 @@ typical mistake), or the gradient (which network it reaches, which it misses). A
 function that still raises ``NotImplementedError`` is reported as not written yet,
 and the check returns False instead of failing, so a notebook runs top to bottom.
 
-The reference solutions are in :mod:`igx_lite.solutions`.
+The reference solutions are in :mod:`igx_lite.solutions`; the fixed batches and the reports
+in :mod:`igx_lite.exercise_tools`.
 """
 
 from __future__ import annotations
@@ -22,152 +23,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from igx_lite.env import N_ACTIONS, GameConfig, TagGame
-from igx_lite.goexplore import GoExplore, GoExploreConfig
-from igx_lite.icm import ICM, ICMConfig
-from igx_lite.maddpg import MADDPG, MADDPGConfig
+from igx_lite.env import N_ACTIONS
+from igx_lite.exercise_tools import (ATOL, BATCH, EXPLORE_STEPS, NAMES, NOT_WRITTEN, PHASES, RTOL, agents_reached,
+                                     call, compare, correct, expect_tensor, goexplore_fixture, grad_gap,
+                                     grad_scale, icm_fixture, maddpg_fixture, reach, with_generator)
+from igx_lite.goexplore import GoExplore
+from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
-from igx_lite.rollout import play_episode, random_policy
-
-SEED = 0
-"""Seeds the networks, the random play and the batch every check runs on."""
-BATCH = 32
-"""Transitions in a check's batch."""
-EXPLORE_STEPS = 10
-"""Steps of each exploration phase in the Go-Explore checks."""
-PHASES = 3
-"""Exploration phases the Go-Explore check runs (three drivers, round robin)."""
-ATOL, RTOL = 1e-5, 1e-4
-"""A value is right when |got - expected| <= ATOL + RTOL * max |expected|."""
-
-NAMES = TagGame().agent_names  # ("adversary_0", "adversary_1", "adversary_2", "agent_0")
-
-
-# -- fixtures: small, fixed, built from the real game -------------------------------------
-def _random_buffer(game: TagGame, seed: int) -> ReplayBuffer:
-    """One episode of uniformly random play."""
-    buffer = ReplayBuffer(game.config.max_steps, game.n_agents, game.max_obs_dim)
-    rng = np.random.default_rng(seed)
-    o, done = game.reset(seed=seed), False
-    while not done:
-        a = rng.integers(0, N_ACTIONS, game.n_agents)
-        o_next, r, done = game.step(a)
-        buffer.add(o, a, r, o_next)
-        o = o_next
-    return buffer
-
-
-def maddpg_fixture() -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
-    """A learner after two updates (so its target networks differ from the online ones) and a batch.
-
-    The batch: obs (B, A, D), actions (B, A), rewards (B, A), next_obs (B, A, D).
-    """
-    game = TagGame(GameConfig())
-    learner = MADDPG(game.obs_dims, N_ACTIONS, MADDPGConfig(), seed=SEED)
-    buffer = _random_buffer(game, SEED)
-    rng = np.random.default_rng(SEED)
-    for _ in range(2):
-        learner.update(*buffer.sample(BATCH, rng))
-    return learner, buffer.sample(BATCH, rng)
-
-
-def icm_fixture() -> tuple[ICM, tuple[torch.Tensor, ...]]:
-    """An untrained curiosity module (paper's config) and a batch obs (B, A, D), actions (B, A), next_obs."""
-    game = TagGame(GameConfig())
-    icm = ICM(game.obs_dims, N_ACTIONS, ICMConfig(), seed=SEED)
-    obs, actions, _, next_obs = _random_buffer(game, SEED).sample(BATCH, np.random.default_rng(SEED))
-    return icm, (obs, actions, next_obs)
-
-
-def goexplore_fixture() -> GoExplore:
-    """An explorer whose archives hold one random episode, with cells chosen 0 to 8 times already."""
-    game = TagGame(GameConfig())
-    explorer = GoExplore(GameConfig(), game.n_agents, GoExploreConfig(explore_steps=EXPLORE_STEPS), seed=SEED)
-    rng = np.random.default_rng(SEED)
-    trace = play_episode(game, random_policy(game.n_agents, rng), seed=SEED)
-    game.reset(seed=SEED)
-    snapshots = [game.snapshot()]  # frame t: the game after actions[:t]
-    for a in trace.actions:
-        game.step(a)
-        snapshots.append(game.snapshot())
-    returns = np.vstack([np.zeros((1, game.n_agents)), np.cumsum(trace.rewards, axis=0)])
-    explorer.add_trajectory(SEED, trace.actions.astype(np.int8), trace.positions, returns, snapshots, episode=0)
-    for archive in explorer.archives:
-        for entry in archive.entries.values():
-            entry.chosen = int(rng.integers(0, 9))
-    return explorer
-
-
-# -- reporting ----------------------------------------------------------------------------
-NOT_WRITTEN = object()
-"""What :func:`_call` returns while the student's function is still the stub."""
-
-
-def _call(name: str, fn, *args):
-    """``fn(*args)``, or NOT_WRITTEN (and a message) while ``fn`` still raises NotImplementedError."""
-    try:
-        return fn(*args)
-    except NotImplementedError:
-        print(f"{name}: not written yet. Fill in the exercise cell above, run it, then run this cell again.")
-        return NOT_WRITTEN
-
-
-def _expect_tensor(name: str, got, shape: tuple, axes: str) -> None:
-    if not isinstance(got, torch.Tensor):
-        raise AssertionError(f"{name}: wrong type: expected a torch.Tensor of shape {shape} ({axes}), "
-                             f"got {type(got).__name__}")
-    if tuple(got.shape) != tuple(shape):
-        hint = ""
-        if tuple(got.shape) == tuple(shape)[::-1]:
-            hint = " (transposed? the expected layout is " + axes + ")"
-        raise AssertionError(f"{name}: wrong shape: expected {tuple(shape)} ({axes}), got {tuple(got.shape)}{hint}")
-    if not torch.isfinite(got).all():
-        raise AssertionError(f"{name}: wrong value: it holds NaN or infinite entries")
-
-
-def _close(got: torch.Tensor, expected: torch.Tensor) -> bool:
-    if got.shape != expected.shape:
-        return False
-    diff = (got.detach().double() - expected.detach().double()).abs()
-    return bool(diff.max() <= ATOL + RTOL * expected.detach().abs().max())
-
-
-def _where(index: tuple, axes: tuple[str, ...]) -> str:
-    parts = []
-    for axis, k in zip(axes, index):
-        parts.append(f"agent {k} ({NAMES[k]})" if axis == "agent" else f"{axis} {k}")
-    return ", ".join(parts)
-
-
-def _compare(name: str, got: torch.Tensor, expected: torch.Tensor, axes: tuple[str, ...], hints=()) -> None:
-    """Raise naming the largest difference, its place, the agents affected and the likely cause."""
-    if _close(got, expected):
-        return
-    diff = (got.detach().double() - expected.detach().double()).abs()
-    k = np.unravel_index(int(diff.argmax()), diff.shape)
-    message = (f"{name}: wrong value: max |got - expected| = {diff.max():.4g} at {_where(k, axes)} "
-               f"(got {got[k].item():.6g}, expected {expected[k].item():.6g})")
-    if "agent" in axes:
-        tol = ATOL + RTOL * expected.detach().abs().max()
-        per_agent = diff.movedim(axes.index("agent"), 0).reshape(diff.shape[axes.index("agent")], -1).amax(dim=1)
-        wrong = [NAMES[i] for i in range(len(per_agent)) if per_agent[i] > tol]
-        message += f"; wrong for {', '.join(wrong)}" + (" only" if len(wrong) < len(per_agent) else "")
-    for cause, alternative in hints:
-        if _close(got, alternative):
-            message += f".\n  Likely cause: {cause}"
-            break
-    raise AssertionError(message)
-
-
-def _correct(name: str, what: str) -> bool:
-    print(f"{name}: correct ({what}).")
-    return True
-
-
-def _with_generator(learner: MADDPG, state, fn, *args):
-    """``fn(*args)`` with ``learner.generator`` rewound to ``state``: the same Gumbel draws."""
-    learner.generator.set_state(state)
-    return fn(*args)
 
 
 # -- notebook 01: the critic ----------------------------------------------------------------
@@ -176,11 +38,12 @@ def check_critic_target(critic_target) -> bool:
     name = "critic_target"
     learner, (obs, actions, rewards, next_obs) = maddpg_fixture()
     state = learner.generator.get_state()
-    got = _call(name, _with_generator, learner, state, critic_target, learner, rewards, next_obs)
+    mine = copy.deepcopy(learner)  # the student's copy: whatever it does, the library's answer stays its own
+    got = call(name, with_generator, mine, state, critic_target, mine, rewards, next_obs)
     if got is NOT_WRITTEN:
         return False
-    expected = _with_generator(learner, state, learner.critic_targets, rewards, next_obs)
-    _expect_tensor(name, got, expected.shape, "(n_agents, B): one row of targets per agent")
+    expected = with_generator(learner, state, learner.critic_targets, rewards, next_obs)
+    expect_tensor(name, got, expected.shape, "(n_agents, B): one row of targets per agent")
     if got.requires_grad:
         raise AssertionError(f"{name}: it carries a gradient: the target y is a constant in the critic's loss; "
                              "compute it under torch.no_grad()")
@@ -189,7 +52,7 @@ def check_critic_target(critic_target) -> bool:
         wrong = copy.deepcopy(learner)
         for key, value in changes.items():
             setattr(wrong, key, value)
-        return _with_generator(wrong, state, wrong.critic_targets, rewards, next_obs)
+        return with_generator(wrong, state, wrong.critic_targets, rewards, next_obs)
 
     q_next = (expected - rewards.T) / learner.config.gamma
     hints = [
@@ -202,36 +65,8 @@ def check_critic_target(critic_target) -> bool:
         ("every agent's target must use its own reward r_i (rewards[:, i])",
          rewards.T[:1].expand_as(expected) + learner.config.gamma * q_next),
     ]
-    _compare(name, got, expected, ("agent", "transition"), hints)
-    return _correct(name, f"y matches MADDPG.critic_targets on {BATCH} transitions for all {learner.n_agents} agents")
-
-
-def _grads(params) -> list:
-    return [torch.zeros_like(p) if p.grad is None else p.grad.detach().clone() for p in params]
-
-
-def _reach(loss: torch.Tensor, net: nn.Module, i: int) -> list[torch.Tensor]:
-    """The gradient of ``loss[i]`` on every parameter of the stacked ``net``; grads zeroed first."""
-    net.zero_grad(set_to_none=True)
-    if loss.requires_grad:
-        loss[i].backward(retain_graph=True)
-    grads = _grads(net.parameters())
-    net.zero_grad(set_to_none=True)
-    return grads
-
-
-def _agents_reached(grads: list[torch.Tensor]) -> list[int]:
-    """Agents whose slice of a stacked network has a non-zero gradient."""
-    n = grads[0].shape[0]
-    return [j for j in range(n) if any(g[j].abs().sum() > 0 for g in grads)]
-
-
-def _grad_gap(got: list[torch.Tensor], expected: list[torch.Tensor], i: int) -> float:
-    return max(float((g[i] - e[i]).abs().max()) for g, e in zip(got, expected))
-
-
-def _grad_scale(expected: list[torch.Tensor], i: int) -> float:
-    return max(float(e[i].abs().max()) for e in expected)
+    compare(name, got, expected, ("agent", "transition"), hints)
+    return correct(name, f"y matches MADDPG.critic_targets on {BATCH} transitions for all {learner.n_agents} agents")
 
 
 def check_critic_loss(critic_loss) -> bool:
@@ -240,11 +75,12 @@ def check_critic_loss(critic_loss) -> bool:
     learner, (obs, actions, rewards, next_obs) = maddpg_fixture()
     onehot = nn.functional.one_hot(actions, N_ACTIONS).float()  # (B, A, n)
     targets = learner.critic_targets(rewards, next_obs)  # (A, B)
-    got = _call(name, critic_loss, learner, obs, onehot, targets)
+    mine = copy.deepcopy(learner)  # the student's copy
+    got = call(name, critic_loss, mine, obs, onehot, targets)
     if got is NOT_WRITTEN:
         return False
     expected = learner.critic_loss(obs, onehot, targets)
-    _expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
+    expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
     joint = torch.cat([learner.joint_view(obs), onehot.flatten(1)], dim=1)
     with torch.no_grad():
         q = learner.critics(joint.expand(learner.n_agents, -1, -1)).squeeze(-1)  # (A, B)
@@ -257,10 +93,10 @@ def check_critic_loss(critic_loss) -> bool:
         ("Q_i must be the online critics (learner.critics), the ones being trained, not the target critics",
          (q_target - targets).pow(2).mean(dim=1)),
     ]
-    _compare(name, got, expected, ("agent",), hints)
+    compare(name, got, expected, ("agent",), hints)
     for i in range(learner.n_agents):
-        got_grads, expected_grads = _reach(got, learner.critics, i), _reach(expected, learner.critics, i)
-        reached = _agents_reached(got_grads)
+        got_grads, expected_grads = reach(got, mine.critics, i), reach(expected, learner.critics, i)
+        reached = agents_reached(got_grads)
         if i not in reached:
             raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
                                  "its critic (was Q computed under torch.no_grad(), or detached?)")
@@ -268,11 +104,11 @@ def check_critic_loss(critic_loss) -> bool:
             others = ", ".join(NAMES[j] for j in reached if j != i)
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the critics of "
                                  f"{others}; each critic learns from its own agent's loss alone")
-        gap = _grad_gap(got_grads, expected_grads, i)
-        if gap > ATOL + RTOL * _grad_scale(expected_grads, i):
+        gap = grad_gap(got_grads, expected_grads, i)
+        if gap > ATOL + RTOL * grad_scale(expected_grads, i):
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s critic gradient differs from "
                                  f"the library's by up to {gap:.4g} (is the target y a constant?)")
-    return _correct(name, "losses and every critic's gradient match MADDPG.critic_loss")
+    return correct(name, "losses and every critic's gradient match MADDPG.critic_loss")
 
 
 # -- notebook 01: the actor ------------------------------------------------------------------
@@ -282,18 +118,19 @@ def check_actor_loss(actor_loss) -> bool:
     learner, (obs, actions, _, _) = maddpg_fixture()
     onehot = nn.functional.one_hot(actions, N_ACTIONS).float()  # (B, A, n)
     state = learner.generator.get_state()
-    frozen = [p.requires_grad for p in learner.critics.parameters()]
-    got = _call(name, _with_generator, learner, state, actor_loss, learner, obs, onehot)
+    mine = copy.deepcopy(learner)  # the student's copy
+    frozen = [p.requires_grad for p in mine.critics.parameters()]
+    got = call(name, with_generator, mine, state, actor_loss, mine, obs, onehot)
     if got is NOT_WRITTEN:
         return False
-    if [p.requires_grad for p in learner.critics.parameters()] != frozen:
+    if [p.requires_grad for p in mine.critics.parameters()] != frozen:
         raise AssertionError(f"{name}: the function left learner.critics with requires_grad changed; "
                              "MADDPG.update freezes the critics itself around the actor step")
-    expected = _with_generator(learner, state, learner.actor_loss, obs, onehot)
-    _expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
+    expected = with_generator(learner, state, learner.actor_loss, obs, onehot)
+    expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
     wrong = copy.deepcopy(learner)
     wrong.config = dataclasses.replace(learner.config, actor_logit_reg=0.0)
-    no_penalty = _with_generator(wrong, state, wrong.actor_loss, obs, onehot)
+    no_penalty = with_generator(wrong, state, wrong.actor_loss, obs, onehot)
     with torch.no_grad():
         logits = learner.actors(obs.transpose(0, 1))  # (A, B, n)
         penalty = learner.config.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
@@ -302,10 +139,9 @@ def check_actor_loss(actor_loss) -> bool:
         ("the sign: the actor *maximises* Q_i, so its loss is -Q_i (plus the penalty)", -no_penalty + penalty),
         ("the critic term is missing: -mean_b Q_i(O, a_1..a_i..a_n)", penalty),
     ]
-    _compare(name, got, expected, ("agent",), hints)
-    for i in range(learner.n_agents):
-        got_grads, expected_grads = _reach(got, learner.actors, i), _reach(expected, learner.actors, i)
-        reached = _agents_reached(got_grads)
+    got_grads = [reach(got, mine.actors, i) for i in range(learner.n_agents)]  # loss i -> every actor
+    for i in range(learner.n_agents):  # where each loss goes first: it explains a wrong value best
+        reached = agents_reached(got_grads[i])
         if i not in reached:
             raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
                                  "its actor mu_i (was the loss computed under torch.no_grad(), or detached?)")
@@ -314,26 +150,28 @@ def check_actor_loss(actor_loss) -> bool:
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the actors of "
                                  f"{others}; the other agents' actions must come from the buffer (actions_onehot), "
                                  "not from their actors")
-        gap = _grad_gap(got_grads, expected_grads, i)
-        if gap > ATOL + RTOL * _grad_scale(expected_grads, i):
+    compare(name, got, expected, ("agent",), hints)
+    for i in range(learner.n_agents):
+        expected_grads = reach(expected, learner.actors, i)
+        gap = grad_gap(got_grads[i], expected_grads, i)
+        if gap > ATOL + RTOL * grad_scale(expected_grads, i):
             through_penalty_only = _penalty_only_grads(learner, obs, i)
             cause = ""
-            if _grad_gap(got_grads, through_penalty_only, i) <= ATOL + RTOL * _grad_scale(through_penalty_only, i):
+            if grad_gap(got_grads[i], through_penalty_only, i) <= ATOL + RTOL * grad_scale(through_penalty_only, i):
                 cause = (" Only the logit penalty reaches the actor: no gradient comes through the critic, it stops "
                          "there and never reaches the policy. Agent i's own action must be the "
                          "straight-through sample gumbel_softmax(logits_i, learner.generator): a hard one-hot "
                          "(gumbel_max_onehot, argmax) or the buffer's action blocks the gradient.")
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s actor gradient differs from "
                                  f"the library's by up to {gap:.4g}.{cause}")
-    learner.critics.zero_grad(set_to_none=True)
-    return _correct(name, "losses and every actor's gradient match MADDPG.actor_loss, straight-through")
+    return correct(name, "losses and every actor's gradient match MADDPG.actor_loss, straight-through")
 
 
 def _penalty_only_grads(learner: MADDPG, obs: torch.Tensor, i: int) -> list[torch.Tensor]:
     """The gradient on the actors of agent i's logit penalty alone."""
     logits = learner.actors(obs.transpose(0, 1))
     penalty = learner.config.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))  # (A,)
-    return _reach(penalty, learner.actors, i)
+    return reach(penalty, learner.actors, i)
 
 
 # -- notebook 02: the intrinsic reward ---------------------------------------------------------
@@ -341,11 +179,11 @@ def check_intrinsic_reward(intrinsic_reward) -> bool:
     """``intrinsic_reward(icm, obs, actions, next_obs) -> (B, A)``: eta * 1/2 ||x'_{t+1} - x_{t+1}||^2."""
     name = "intrinsic_reward"
     icm, (obs, actions, next_obs) = icm_fixture()
-    got = _call(name, intrinsic_reward, icm, obs, actions, next_obs)
+    got = call(name, intrinsic_reward, copy.deepcopy(icm), obs, actions, next_obs)
     if got is NOT_WRITTEN:
         return False
     expected = icm.intrinsic_reward(obs, actions, next_obs)
-    _expect_tensor(name, got, expected.shape, "(B, n_agents): one reward per transition and agent")
+    expect_tensor(name, got, expected.shape, "(B, n_agents): one reward per transition and agent")
     if got.requires_grad:
         raise AssertionError(f"{name}: it carries a gradient: a reward is a constant for the learner; "
                              "compute it under torch.no_grad()")
@@ -365,8 +203,8 @@ def check_intrinsic_reward(intrinsic_reward) -> bool:
         ("sum the squared errors over the observation entries, not average them", eta * masked / entries),
         ("the norm must be squared: eta * 1/2 ||x' - x||^2", eta * 0.5 * (2 * masked).sqrt()),
     ]
-    _compare(name, got, expected, ("transition", "agent"), hints)
-    return _correct(name, f"r^ir matches ICM.intrinsic_reward on {BATCH} transitions for all {icm.n_agents} agents")
+    compare(name, got, expected, ("transition", "agent"), hints)
+    return correct(name, f"r^ir matches ICM.intrinsic_reward on {BATCH} transitions for all {icm.n_agents} agents")
 
 
 # -- notebook 03: selection and the exploration phase ------------------------------------------
@@ -376,7 +214,7 @@ def check_selection_weights(selection_weights) -> bool:
     explorer = goexplore_fixture()
     archive, power = explorer.archives[-1], explorer.config.selection_power  # the prey's
     before = copy.deepcopy(archive)
-    got = _call(name, selection_weights, archive, power)
+    got = call(name, selection_weights, archive, power)
     if got is NOT_WRITTEN:
         return False
     cells, expected = archive.weights(power)
@@ -390,7 +228,7 @@ def check_selection_weights(selection_weights) -> bool:
         raise AssertionError(f"{name}: wrong cells: expected the archive's {len(cells)} cells in its own order, "
                              "list(archive.entries)")
     p = torch.as_tensor(np.asarray(p, dtype=np.float64))
-    _expect_tensor(name, p, (len(cells),), "(n_cells,): one probability per cell")
+    expect_tensor(name, p, (len(cells),), "(n_cells,): one probability per cell")
     chosen = torch.tensor([float(archive.entries[c].chosen) for c in cells], dtype=torch.float64)
     expected = torch.as_tensor(expected)
 
@@ -408,8 +246,8 @@ def check_selection_weights(selection_weights) -> bool:
     if not torch.isfinite(p).all():
         raise AssertionError(f"{name}: wrong value: infinite or NaN probabilities (a cell never chosen has "
                              "chosen = 0: the weight is 1 / (chosen + 1) ** power)")
-    _compare(name, p, expected, ("cell",), hints)
-    return _correct(name, f"probabilities match Archive.weights on the prey's {len(cells)} cells")
+    compare(name, p, expected, ("cell",), hints)
+    return correct(name, f"probabilities match Archive.weights on the prey's {len(cells)} cells")
 
 
 def _buffer_rows(buffer: ReplayBuffer) -> dict:
@@ -465,7 +303,7 @@ def check_explore_phase(explore_phase) -> bool:
     buffer_g = ReplayBuffer(capacity, start.n_agents, got.game.max_obs_dim)
     for k in range(PHASES):
         expected.explore(buffer_e, episode=1 + k)
-        if _call(name, explore_phase, got, buffer_g, 1 + k) is NOT_WRITTEN:
+        if call(name, explore_phase, got, buffer_g, 1 + k) is NOT_WRITTEN:
             return False
         if got.phases != expected.phases:
             raise AssertionError(f"{name}: phase {k}: explorer.phases is {got.phases}, expected {expected.phases}: "
@@ -495,6 +333,6 @@ def check_explore_phase(explore_phase) -> bool:
     if got.rng.bit_generator.state != expected.rng.bit_generator.state:
         raise AssertionError(f"{name}: the explorer's rng drew a different number of values than the library's "
                              "(one choice of the cell, one first previous action, then explore_actions each step)")
-    return _correct(name, f"{PHASES} phases store the same transitions and make the same archive updates "
+    return correct(name, f"{PHASES} phases store the same transitions and make the same archive updates "
                           "as GoExplore.explore")
 

@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from igx_lite import exercises, solutions
-from igx_lite.maddpg import gumbel_max_onehot, gumbel_softmax
+from igx_lite.maddpg import gumbel_max_onehot, gumbel_noise, gumbel_softmax
 
 
 def fails(check, wrong, *phrases):
@@ -56,12 +56,16 @@ def test_a_critic_target_in_the_batch_first_layout_is_a_wrong_shape():
 
 
 def test_a_critic_target_that_carries_gradient_is_refused():
-    def with_grad(learner, r, o2):
-        q = learner.target_critics(torch.cat([learner.joint_view(o2), torch.zeros(len(o2), 20)], 1)
-                                   .expand(4, -1, -1)).squeeze(-1)
-        return r.T + 0.95 * q + solutions.critic_target(learner, r, o2) * 0
+    fails(exercises.check_critic_target, lambda learner, r, o2: solutions.critic_target(learner, r, o2).requires_grad_(),
+          "carries a gradient", "torch.no_grad()")
 
-    fails(exercises.check_critic_target, with_grad, "carries a gradient", "torch.no_grad()")
+
+def test_a_critic_target_from_the_online_critics_is_named():
+    def online(learner, r, o2):
+        learner.target_critics = learner.critics
+        return solutions.critic_target(learner, r, o2)
+
+    fails(exercises.check_critic_target, online, "wrong value", "the *target* critics")
 
 
 def test_a_critic_loss_summed_over_the_batch_or_without_gradient_is_named():
@@ -100,20 +104,15 @@ def test_an_actor_loss_without_the_straight_through_trick_sends_no_gradient_thro
 
 
 def test_an_actor_loss_on_the_soft_sample_has_the_wrong_value():
-    def soft(logits, generator):
-        z = logits + exercises_noise(logits, generator)
-        return torch.softmax(z, dim=-1)
+    def soft(logits, generator):  # the soft sample's value as well as its gradient
+        return torch.softmax(logits + gumbel_noise(logits.shape, generator), dim=-1)
 
     fails(exercises.check_actor_loss, _actor_loss_with(soft), "wrong value", "max |got - expected|")
 
 
-def exercises_noise(logits, generator):
-    from igx_lite.maddpg import gumbel_noise
-    return gumbel_noise(logits.shape, generator)
-
-
 def test_an_actor_loss_taking_the_others_actions_from_their_actors_reaches_their_actors():
-    fails(exercises.check_actor_loss, _actor_loss_with(gumbel_softmax, others_from_actors=True), "adversary")
+    fails(exercises.check_actor_loss, _actor_loss_with(gumbel_softmax, others_from_actors=True),
+          "adversary_0)'s loss reaches the actors of adversary_1, adversary_2, agent_0", "must come from the buffer")
 
 
 def test_an_actor_loss_that_keeps_the_buffers_action_in_its_own_slot_is_caught():

@@ -1,0 +1,195 @@
+"""What the exercise checks of :mod:`igx_lite.exercises` share: fixed batches and reports.
+
+The batches are small and fixed, built from the real game and networks; the reports say
+what is wrong with a student's answer: its type or shape (expected against got), its
+value (the largest difference, where it is, the agents it is wrong for and the likely
+cause when it matches a typical mistake), or where a loss's gradient goes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from igx_lite.env import N_ACTIONS, GameConfig, TagGame
+from igx_lite.goexplore import GoExplore, GoExploreConfig
+from igx_lite.icm import ICM, ICMConfig
+from igx_lite.maddpg import MADDPG, MADDPGConfig
+from igx_lite.replay import ReplayBuffer
+from igx_lite.rollout import play_episode, random_policy
+
+SEED = 0
+"""Seeds the networks, the random play and the batch every check runs on."""
+BATCH = 32
+"""Transitions in a check's batch."""
+EXPLORE_STEPS = 10
+"""Steps of each exploration phase in the Go-Explore checks."""
+PHASES = 3
+"""Exploration phases the Go-Explore check runs (three drivers, round robin)."""
+ATOL, RTOL = 1e-5, 1e-4
+"""A value is right when |got - expected| <= ATOL + RTOL * max |expected|."""
+
+NAMES = TagGame().agent_names  # ("adversary_0", "adversary_1", "adversary_2", "agent_0")
+
+
+# -- fixtures: small, fixed, built from the real game -------------------------------------
+def random_buffer(game: TagGame, seed: int) -> ReplayBuffer:
+    """One episode of uniformly random play."""
+    buffer = ReplayBuffer(game.config.max_steps, game.n_agents, game.max_obs_dim)
+    rng = np.random.default_rng(seed)
+    o, done = game.reset(seed=seed), False
+    while not done:
+        a = rng.integers(0, N_ACTIONS, game.n_agents)
+        o_next, r, done = game.step(a)
+        buffer.add(o, a, r, o_next)
+        o = o_next
+    return buffer
+
+
+def maddpg_fixture() -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
+    """A learner after two updates (so its target networks differ from the online ones) and a batch.
+
+    The batch: obs (B, A, D), actions (B, A), rewards (B, A), next_obs (B, A, D).
+    """
+    game = TagGame(GameConfig())
+    learner = MADDPG(game.obs_dims, N_ACTIONS, MADDPGConfig(), seed=SEED)
+    buffer = random_buffer(game, SEED)
+    rng = np.random.default_rng(SEED)
+    for _ in range(2):
+        learner.update(*buffer.sample(BATCH, rng))
+    return learner, buffer.sample(BATCH, rng)
+
+
+def icm_fixture() -> tuple[ICM, tuple[torch.Tensor, ...]]:
+    """An untrained curiosity module (paper's config) and a batch obs (B, A, D), actions (B, A), next_obs."""
+    game = TagGame(GameConfig())
+    icm = ICM(game.obs_dims, N_ACTIONS, ICMConfig(), seed=SEED)
+    obs, actions, _, next_obs = random_buffer(game, SEED).sample(BATCH, np.random.default_rng(SEED))
+    return icm, (obs, actions, next_obs)
+
+
+def goexplore_fixture() -> GoExplore:
+    """An explorer whose archives hold one random episode, with cells chosen 0 to 8 times already."""
+    game = TagGame(GameConfig())
+    explorer = GoExplore(GameConfig(), game.n_agents, GoExploreConfig(explore_steps=EXPLORE_STEPS), seed=SEED)
+    rng = np.random.default_rng(SEED)
+    trace = play_episode(game, random_policy(game.n_agents, rng), seed=SEED)
+    game.reset(seed=SEED)
+    snapshots = [game.snapshot()]  # frame t: the game after actions[:t]
+    for a in trace.actions:
+        game.step(a)
+        snapshots.append(game.snapshot())
+    returns = np.vstack([np.zeros((1, game.n_agents)), np.cumsum(trace.rewards, axis=0)])
+    explorer.add_trajectory(SEED, trace.actions.astype(np.int8), trace.positions, returns, snapshots, episode=0)
+    for archive in explorer.archives:
+        for entry in archive.entries.values():
+            entry.chosen = int(rng.integers(0, 9))
+    return explorer
+
+
+# -- reporting ----------------------------------------------------------------------------
+NOT_WRITTEN = object()
+"""What :func:`call` returns while the student's function is still the stub."""
+
+
+def call(name: str, fn, *args):
+    """``fn(*args)``, or NOT_WRITTEN (and a message) while ``fn`` still raises NotImplementedError."""
+    try:
+        return fn(*args)
+    except NotImplementedError:
+        print(f"{name}: not written yet. Fill in the exercise cell above, run it, then run this cell again.")
+        return NOT_WRITTEN
+
+
+def expect_tensor(name: str, got, shape: tuple, axes: str) -> None:
+    """Raise unless ``got`` is a finite tensor of ``shape``; ``axes`` says what its dimensions are."""
+    if not isinstance(got, torch.Tensor):
+        raise AssertionError(f"{name}: wrong type: expected a torch.Tensor of shape {shape} ({axes}), "
+                             f"got {type(got).__name__}")
+    if tuple(got.shape) != tuple(shape):
+        hint = ""
+        if tuple(got.shape) == tuple(shape)[::-1]:
+            hint = " (transposed? the expected layout is " + axes + ")"
+        raise AssertionError(f"{name}: wrong shape: expected {tuple(shape)} ({axes}), got {tuple(got.shape)}{hint}")
+    if not torch.isfinite(got).all():
+        raise AssertionError(f"{name}: wrong value: it holds NaN or infinite entries")
+
+
+def close(got: torch.Tensor, expected: torch.Tensor) -> bool:
+    """Same shape, and equal within ATOL + RTOL * max |expected|."""
+    if got.shape != expected.shape:
+        return False
+    diff = (got.detach().double() - expected.detach().double()).abs()
+    return bool(diff.max() <= ATOL + RTOL * expected.detach().abs().max())
+
+
+def where(index: tuple, axes: tuple[str, ...]) -> str:
+    """An index in words: "transition 3, agent 3 (agent_0)"."""
+    parts = []
+    for axis, k in zip(axes, index):
+        parts.append(f"agent {k} ({NAMES[k]})" if axis == "agent" else f"{axis} {k}")
+    return ", ".join(parts)
+
+
+def compare(name: str, got: torch.Tensor, expected: torch.Tensor, axes: tuple[str, ...], hints=()) -> None:
+    """Raise naming the largest difference, its place, the agents affected and the likely cause."""
+    if close(got, expected):
+        return
+    diff = (got.detach().double() - expected.detach().double()).abs()
+    k = np.unravel_index(int(diff.argmax()), diff.shape)
+    message = (f"{name}: wrong value: max |got - expected| = {diff.max():.4g} at {where(k, axes)} "
+               f"(got {got[k].item():.6g}, expected {expected[k].item():.6g})")
+    if "agent" in axes:
+        tol = ATOL + RTOL * expected.detach().abs().max()
+        per_agent = diff.movedim(axes.index("agent"), 0).reshape(diff.shape[axes.index("agent")], -1).amax(dim=1)
+        wrong = [NAMES[i] for i in range(len(per_agent)) if per_agent[i] > tol]
+        message += f"; wrong for {', '.join(wrong)}" + (" only" if len(wrong) < len(per_agent) else "")
+    for cause, alternative in hints:
+        if close(got, alternative):
+            message += f".\n  Likely cause: {cause}"
+            break
+    raise AssertionError(message)
+
+
+def correct(name: str, what: str) -> bool:
+    print(f"{name}: correct ({what}).")
+    return True
+
+
+def with_generator(learner: MADDPG, state, fn, *args):
+    """``fn(*args)`` with ``learner.generator`` rewound to ``state``: the same Gumbel draws."""
+    learner.generator.set_state(state)
+    return fn(*args)
+
+
+# -- gradients ----------------------------------------------------------------------------
+def gradients(params) -> list[torch.Tensor]:
+    """Copies of the parameters' gradients, zeros where there is none."""
+    return [torch.zeros_like(p) if p.grad is None else p.grad.detach().clone() for p in params]
+
+
+def reach(loss: torch.Tensor, net: nn.Module, i: int) -> list[torch.Tensor]:
+    """The gradient of ``loss[i]`` on every parameter of the stacked ``net``; grads zeroed first."""
+    net.zero_grad(set_to_none=True)
+    if loss.requires_grad:
+        loss[i].backward(retain_graph=True)
+    found = gradients(net.parameters())
+    net.zero_grad(set_to_none=True)
+    return found
+
+
+def agents_reached(grads: list[torch.Tensor]) -> list[int]:
+    """Agents whose slice of a stacked network has a non-zero gradient."""
+    n = grads[0].shape[0]
+    return [j for j in range(n) if any(g[j].abs().sum() > 0 for g in grads)]
+
+
+def grad_gap(got: list[torch.Tensor], expected: list[torch.Tensor], i: int) -> float:
+    """The largest difference between two gradients on agent i's slice of a stacked network."""
+    return max(float((g[i] - e[i]).abs().max()) for g, e in zip(got, expected))
+
+
+def grad_scale(expected: list[torch.Tensor], i: int) -> float:
+    """The largest entry of a gradient on agent i's slice: the scale of its tolerance."""
+    return max(float(e[i].abs().max()) for e in expected)
