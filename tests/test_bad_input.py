@@ -228,3 +228,41 @@ def test_a_run_whose_networks_become_non_finite_stops_naming_where(tmp_path):
     with pytest.raises(NonFiniteError, match="lr_actor"):
         train_run(small_run(maddpg={"lr_actor": 1e308}), tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "summary.json").exists()
+
+
+def test_a_sweep_killed_outright_leaves_no_worker_behind(tmp_path):
+    """kill -9 of the parent of a sweep: its worker process ends too (within a few seconds)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    script = f"""
+from pathlib import Path
+from igx_lite.runner import RunSpec, run_all
+from igx_lite.train import TrainConfig
+from igx_lite.env import GameConfig
+from igx_lite.maddpg import MADDPGConfig
+config = TrainConfig(episodes=100_000 - 1, game=GameConfig(max_steps=20), eval_every=50, checkpoint_every=50,
+                     maddpg=MADDPGConfig(hidden=8, batch_size=16, warmup=16))
+run_all([RunSpec(config, Path({str(tmp_path / 'run')!r}))], workers=1, progress=False)
+"""
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, workers = time.time() + 60, []
+        while time.time() < deadline and not workers:
+            # the pool's worker: a python child that has started training (its run folder exists)
+            workers = [c for c in psutil.Process(parent.pid).children(recursive=True)
+                       if "spawn_main" in " ".join(c.cmdline())] if (tmp_path / "run").exists() else []
+            time.sleep(0.2)
+        assert workers, "the sweep never started its worker"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=10)
+        gone, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, f"workers still alive after their parent was killed: {[p.pid for p in alive]}"
+    finally:  # never leave a process behind, whatever failed
+        for p in psutil.Process().children(recursive=True) + workers:
+            if p.is_running():
+                p.kill()
