@@ -66,7 +66,7 @@ def baseline_episodes_arg():
 
 
 def reproduce_target(text: str) -> str:
-    allowed = ["all", "baseline", "pilot", *EXPERIMENTS, "exp4"]
+    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4"]
     if text not in allowed:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
     return text
@@ -139,7 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
                        help="all (the default: exp1 exp2 exp3, exp4 and the baseline), baseline, exp1, exp2, exp3, "
-                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), or pilot "
+                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), recording (a "
+                       "training recording of experiment 1's I-Go-Explore, seed 0), or pilot "
                        "(the live preset's curiosity scale, chosen on pilot seeds)")
     repro.add_argument("--seeds", type=bounded_int(1, MAX_SEED + 1, f" (run seeds are 0..{MAX_SEED})"), default=None,
                        help="seeds per run group (default: 5; exp4: 30)")
@@ -228,6 +229,10 @@ def reproduce_command(args: argparse.Namespace) -> int:
         reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
     if names:
         reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+    if "recording" in what or "all" in what:
+        from igx_lite.reproduce import write_training_recording
+
+        write_training_recording(out=out, preset=args.preset, smoke=args.smoke)
     if "exp4" in what or "all" in what:
         from igx_lite.experiment4 import SEEDS, reproduce_exp4
 

@@ -310,3 +310,38 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
 
 def load_results(out: str | Path = "data", preset: str = "default") -> dict:
     return read_json(Path(out) / preset / RESULTS, dict, "run reproduce again to write it")
+
+
+TRAINING_RECORDING = ("long_igx50", 0, 25)
+"""The training run recorded for readers (group, seed, every how many episodes an episode is kept):
+experiment 1's I-Go-Explore, seed 0, the run notebook 03 measures detachment on."""
+
+
+def write_training_recording(out: str | Path = "data", preset: str = "default", progress: bool = True,
+                             smoke: bool = False) -> Path:
+    """Train ``TRAINING_RECORDING``'s run again with a TrainingRecorder and write
+    ``out/<preset>/recordings/training_<group>.rrd`` (skipped when it exists). The run is the committed
+    one (same config and seed): its metrics must equal that run's metrics.csv, which is checked."""
+    from igx_lite.train import Trainer
+    from igx_lite.training_recording import TrainingRecorder
+
+    group, seed, every = TRAINING_RECORDING
+    path = Path(out) / preset / "recordings" / f"training_{group}.rrd"
+    if path.exists():
+        return path
+    config = group_config(group, seed, preset)
+    config = smoke_config(config) if smoke else config
+    trainer, recorder = Trainer(config), TrainingRecorder(every=2 if smoke else every)
+    trainer.train(progress=progress, on_episode=recorder)
+    committed = Path(out) / preset / group / f"seed_{seed}"
+    if (committed / "metrics.csv").exists():  # the recording shows the very run whose numbers are committed
+        rows = read_metrics(committed)
+        same = len(rows) == len(trainer.metrics) and all(
+            np.isclose(r[k], m[k], equal_nan=True) for r, m in zip(rows, trainer.metrics) for k in r if k != "seconds")
+        if not same:
+            raise RunFolderError(f"the recorded run differs from {committed}: its metrics.csv is from another code "
+                                 "version or machine; reproduce it first")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = recorder.write(path, trainer)
+    print(f"wrote {written} ({written.stat().st_size / 1e6:.1f} MB, {len(recorder.traces)} training episodes kept)")
+    return written

@@ -104,3 +104,19 @@ def test_a_live_smoke_sweep_shares_the_maddpg_runs_and_tables_full_observability
     assert "full observability (sampled actions)" in text and "exploration diagnostics" in text
     assert (tmp_path / "live" / "recordings" / "long_igx50_full_view.rrd").stat().st_size > 0
     assert not (tmp_path / "live" / "recordings" / "long_maddpg.rrd").exists()  # recorded in default/
+
+
+def test_the_training_recording_is_written_once_and_checked_against_the_committed_run(tmp_path):
+    from igx_lite.reproduce import write_training_recording
+
+    path = write_training_recording(out=tmp_path, progress=False, smoke=True)
+    assert path.name == "training_long_igx50.rrd" and path.stat().st_size > 0
+    stamp = path.stat().st_mtime_ns
+    assert write_training_recording(out=tmp_path, progress=False, smoke=True) == path and path.stat().st_mtime_ns == stamp
+    # A committed run whose metrics differ from what the recorder's run gives is refused.
+    path.unlink()
+    committed = tmp_path / "default" / "long_igx50" / "seed_0"
+    committed.mkdir(parents=True)
+    (committed / "metrics.csv").write_text("episode,eval_contacts\n2,99.0\n")
+    with pytest.raises(RunFolderError, match="differs"):
+        write_training_recording(out=tmp_path, progress=False, smoke=True)
