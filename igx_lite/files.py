@@ -154,3 +154,28 @@ def provenance(command: list[str] | str, **extra: Any) -> dict[str, Any]:
     }
     info.update(extra)
     return info
+
+
+ROOT_VARIABLE = "IGX_ROOT"
+"""An environment variable naming the repository, for notebooks run from outside it."""
+
+
+def repository_root() -> Path:
+    """The repository that holds ``data/`` and ``notebooks/``: ``$IGX_ROOT`` if set; else the first folder
+    at or above the working directory with a ``pyproject.toml`` and ``igx_lite/``; else the folder above
+    the imported package (an editable install, as ``make venv`` makes). One clear error if none is found."""
+    named = os.environ.get(ROOT_VARIABLE)
+    if named:
+        root = Path(named).expanduser().resolve()
+        if not (root / "igx_lite").is_dir():
+            raise FileNotFoundError(f"{ROOT_VARIABLE}={named!r} is not the igx_lite repository (it has no igx_lite/ folder)")
+        return root
+    here = Path.cwd().resolve()
+    for folder in (here, *here.parents):
+        if (folder / "pyproject.toml").is_file() and (folder / "igx_lite").is_dir():
+            return folder
+    package_parent = Path(__file__).resolve().parent.parent
+    if (package_parent / "data").is_dir():
+        return package_parent
+    raise FileNotFoundError(f"cannot find the igx_lite repository above {here}: run from inside it, or set "
+                            f"{ROOT_VARIABLE}=/path/to/the/repository")

@@ -4,6 +4,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -197,3 +198,19 @@ def test_result_files_are_readable_by_everyone(tmp_path):
 
     path = atomic_write_json(tmp_path / "x.json", {"a": 1})
     assert stat.S_IMODE(os.stat(path).st_mode) & 0o044 == 0o044
+
+
+def test_the_repository_is_found_from_inside_it_from_igx_root_and_otherwise_named_clearly(tmp_path, monkeypatch):
+    from igx_lite.files import repository_root
+
+    repo = Path(__file__).resolve().parent.parent
+    monkeypatch.delenv("IGX_ROOT", raising=False)
+    monkeypatch.chdir(repo / "notebooks")
+    assert repository_root() == repo
+    monkeypatch.chdir(tmp_path)  # a notebook copied out: the installed package's repository
+    assert repository_root() == repo
+    monkeypatch.setenv("IGX_ROOT", str(repo))
+    assert repository_root() == repo
+    monkeypatch.setenv("IGX_ROOT", str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="IGX_ROOT"):
+        repository_root()
