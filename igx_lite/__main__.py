@@ -15,7 +15,7 @@ from igx_lite.experiments import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
-from igx_lite.train import MAX_SEED, METHODS, PREY, TEST_ACTIONS, TrainConfig
+from igx_lite.train_config import MAX_SEED, METHODS, PREY, TEST_ACTIONS, TrainConfig
 
 TRAIN_DOCS = field_docs(TrainConfig)
 BASELINE_BYTES_PER_EPISODE = 64
@@ -101,9 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser(
         "train",
-        help="train one run (MADDPG, MADDPG + ICM, I-Go-Explore) and write metrics, checkpoint and summary into --out",
-        description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/checkpoint.pt "
-        "and DIR/summary.json. Options not given keep the paper's defaults.",
+        help="train one run (MADDPG, MADDPG + ICM, I-Go-Explore) and write metrics, policies and summary into --out",
+        description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/model.pt (the policies) "
+        "and DIR/summary.json; DIR/checkpoint.pt, written while it trains, lets --resume continue a killed run "
+        "and is deleted once the run finishes. Options not given keep the paper's defaults.",
     )
     train.add_argument("--method", default="maddpg", choices=list(METHODS), help="which method trains (default: %(default)s)")
     train.add_argument("--episodes", type=positive_int, default=500, help="training episodes (default: %(default)s, the paper's)")
@@ -185,7 +186,7 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         f"test over {test['episodes']} episodes: prey {test['prey']:.2f}, "
         f"predators {', '.join(f'{v:.2f}' for v in test['predator_each'])}"
     )
-    print(f"wrote {args.out}/summary.json, metrics.csv, checkpoint.pt")
+    print(f"wrote {args.out}/summary.json, metrics.csv, model.pt")
     return 0
 
 

@@ -161,7 +161,7 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
     from igx_lite.maddpg import PRESETS
     from igx_lite.runner import RunSpec, run_all
     from igx_lite.runs import load_model
-    from igx_lite.train import TEST_SEED, TrainConfig
+    from igx_lite.train_config import TEST_SEED, TrainConfig
 
     out = Path(out)
     specs = [

@@ -96,19 +96,25 @@ def check_critic_loss(critic_loss) -> bool:
     compare(name, got, expected, ("agent",), hints)
     for i in range(learner.n_agents):
         got_grads, expected_grads = reach(got, mine.critics, i), reach(expected, learner.critics, i)
-        reached = agents_reached(got_grads)
-        if i not in reached:
-            raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
-                                 "its critic (was Q computed under torch.no_grad(), or detached?)")
-        if reached != [i]:
-            others = ", ".join(NAMES[j] for j in reached if j != i)
-            raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the critics of "
-                                 f"{others}; each critic learns from its own agent's loss alone")
+        check_reaches_its_own(name, i, got_grads, "critic", "was Q computed under torch.no_grad(), or detached?",
+                              "each critic learns from its own agent's loss alone")
         gap = grad_gap(got_grads, expected_grads, i)
         if gap > ATOL + RTOL * grad_scale(expected_grads, i):
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s critic gradient differs from "
                                  f"the library's by up to {gap:.4g} (is the target y a constant?)")
     return correct(name, "losses and every critic's gradient match MADDPG.critic_loss")
+
+
+def check_reaches_its_own(name: str, i: int, grads, network: str, if_missing: str, if_others: str) -> None:
+    """Agent i's loss must send gradient into agent i's ``network`` ("critic" or "actor") and no other agent's."""
+    reached = agents_reached(grads)
+    if i not in reached:
+        raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
+                             f"its {network} ({if_missing})")
+    if reached != [i]:
+        others = ", ".join(NAMES[j] for j in reached if j != i)
+        raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the {network}s of "
+                             f"{others}; {if_others}")
 
 
 # -- notebook 01: the actor ------------------------------------------------------------------
@@ -141,15 +147,8 @@ def check_actor_loss(actor_loss) -> bool:
     ]
     got_grads = [reach(got, mine.actors, i) for i in range(learner.n_agents)]  # loss i -> every actor
     for i in range(learner.n_agents):  # where each loss goes first: it explains a wrong value best
-        reached = agents_reached(got_grads[i])
-        if i not in reached:
-            raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
-                                 "its actor mu_i (was the loss computed under torch.no_grad(), or detached?)")
-        if reached != [i]:
-            others = ", ".join(NAMES[j] for j in reached if j != i)
-            raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the actors of "
-                                 f"{others}; the other agents' actions must come from the buffer (actions_onehot), "
-                                 "not from their actors")
+        check_reaches_its_own(name, i, got_grads[i], "actor", "was the loss computed under torch.no_grad(), or detached?",
+                              "the other agents' actions must come from the buffer (actions_onehot), not from their actors")
     compare(name, got, expected, ("agent",), hints)
     for i in range(learner.n_agents):
         expected_grads = reach(expected, learner.actors, i)

@@ -19,14 +19,13 @@ written before any run of this experiment existed; this module only runs and tab
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from igx_lite.env import CATCH_REWARD, GameConfig
+from igx_lite.env import GameConfig
 from igx_lite.experiments import regime_configs
 from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
 from igx_lite.goexplore import GoExploreConfig
@@ -34,7 +33,7 @@ from igx_lite.icm import ICMConfig
 from igx_lite.locks import folder_lock
 from igx_lite.runner import RunSpec, run_all
 from igx_lite.runs import SUMMARY
-from igx_lite.train import CURIOUS, EXPLORING, TrainConfig
+from igx_lite.train_config import CURIOUS, EXPLORING, TrainConfig
 
 EPISODES = 2000
 """Training episodes per run: a budget in which plain MADDPG's predators learn to catch the frozen prey

@@ -27,7 +27,7 @@ from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.rollout import random_play
-from igx_lite.train import TrainConfig
+from igx_lite.train_config import TrainConfig
 
 EPISODES = 500
 """Training episodes of every run (paper, experiment 1: 500; experiments 2 and 3: unstated, the same)."""

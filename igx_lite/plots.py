@@ -1,4 +1,5 @@
-"""Figures the notebooks share (plumbing: matplotlib only, nothing computed here)."""
+"""Figures the notebooks and ``reproduce`` share (matplotlib; colours from :mod:`igx_lite.palette`,
+bands from :func:`igx_lite.statistics.curve_band`)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from igx_lite.env import GameState, Scene
+from igx_lite.palette import agent_colors, method_color, role_names
+from igx_lite.statistics import curve_band
 
 
 def draw_world(ax, scene: Scene, state: GameState, highlight: int | None = None) -> None:
@@ -33,13 +36,28 @@ def plot_curiosity_maps(maps: dict, scene: Scene, state: GameState, vmax: float 
     return fig
 
 
+SMOOTH_POINTS = 5
+"""Learning curves are smoothed with a moving mean over this many evaluations (centred, shrinking at the ends)."""
+
+
+def smooth(values: np.ndarray, points: int = SMOOTH_POINTS) -> np.ndarray:
+    """A centred moving mean along the last axis; near the ends the window holds fewer points."""
+    values = np.asarray(values, dtype=float)
+    n, half = values.shape[-1], points // 2
+    lo = np.clip(np.arange(n) - half, 0, n)  # each point's window: [lo, hi)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    sums = np.concatenate([np.zeros(values.shape[:-1] + (1,)), np.cumsum(values, axis=-1)], axis=-1)
+    return (sums[..., hi] - sums[..., lo]) / (hi - lo)
+
+
 def _curve(runs: list[list[dict]], key) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Episodes, and the mean, min and max over seeds of a metric (``key``: a column, or a function of a row)."""
+    """Episodes, and a metric (``key``: a column, or a function of a row) smoothed over evaluations:
+    its mean over seeds and a 95% bootstrap interval of that mean."""
     get = key if callable(key) else (lambda r: r[key])
     n = min(len(r) for r in runs)
     episodes = np.array([r["episode"] for r in runs[0][:n]])
-    values = np.array([[get(row) for row in r[:n]] for r in runs])  # (seeds, rows)
-    return episodes, values.mean(axis=0), values.min(axis=0), values.max(axis=0)
+    values = smooth(np.array([[get(row) for row in r[:n]] for r in runs]))  # (seeds, rows)
+    return (episodes, *curve_band(values))
 
 
 def _prey(row):
@@ -50,43 +68,51 @@ def _predator(row):
     return np.mean([v for k, v in row.items() if k.startswith("eval_return_adversary")])
 
 
+BAND = f"line: mean over seeds, band: 95% bootstrap interval of the mean; smoothed over {SMOOTH_POINTS} evaluations"
+
+
 def plot_experiment(experiment, runs_by_label: dict):
-    """Evaluation returns of the prey and of a predator over training: mean, and min-max over seeds."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    """Evaluation returns of the prey and of a predator over training, one colour per method (igx_lite.palette)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for label, runs in runs_by_label.items():
+        color = method_color(label)
         for ax, key in zip(axes, (_prey, _predator)):
             x, m, lo, hi = _curve(runs, key)
-            line, = ax.plot(x, m, label=f"{label} ({len(runs)} seeds)")
-            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
+            ax.plot(x, m, color=color, label=f"{label} ({len(runs)} seeds)")
+            ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
     axes[0].set(title="prey", xlabel="training episode", ylabel="greedy evaluation return")
-    axes[1].set(title="predator (each)", xlabel="training episode")
+    axes[1].set(title="predator (each)", xlabel="training episode", ylabel="greedy evaluation return")
     axes[0].set_yscale("symlog", linthresh=10)
     axes[1].legend(fontsize=8)
-    fig.suptitle(f"{experiment.name}: greedy evaluations during training; line: mean, band: min-max over seeds")
+    fig.suptitle(f"{experiment.name}: greedy evaluations during training\n{BAND}", fontsize=10)
     fig.tight_layout()
     return fig
 
 
 def plot_intrinsic(experiment, runs_by_label: dict):
-    """Each agent's mean intrinsic reward over training (the paper's figure), for the methods that have one."""
+    """Each agent's mean intrinsic reward over training (the paper's figure), for the methods that have one;
+    agents in their colours of igx_lite.palette."""
     labels = [lb for lb, runs in runs_by_label.items() if "intrinsic_reward_agent_0" in runs[0][0]]
     if not labels:
         return None
     agents = [k[len("intrinsic_reward_"):] for k in runs_by_label[labels[0]][0][0] if k.startswith("intrinsic_reward_")]
-    fig, axes = plt.subplots(1, len(labels), figsize=(4.5 * len(labels), 3.4), squeeze=False, sharey=True)
+    n_predators = sum(a.startswith("adversary") for a in agents)
+    colors, roles = agent_colors(n_predators, len(agents)), role_names(n_predators, len(agents))
+    fig, axes = plt.subplots(1, len(labels), figsize=(4.5 * len(labels), 3.8), squeeze=False, sharey=True)
     for ax, label in zip(axes[0], labels):
-        for agent in agents:
+        for agent, color, role in zip(agents, colors, roles):
             runs = [[r for r in run if not np.isnan(r[f"intrinsic_reward_{agent}"])] for run in runs_by_label[label]]
             if min(len(r) for r in runs) == 0:
                 continue  # no learning step yet (a smoke run)
             x, m, lo, hi = _curve(runs, f"intrinsic_reward_{agent}")
-            line, = ax.plot(x, m, label=agent)
-            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
+            ax.plot(x, m, color=color, label=role)
+            ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0)
             if np.all(m > 0):
                 ax.set_yscale("log")
         ax.set(title=label, xlabel="training episode")
-    axes[0][0].set_ylabel("mean intrinsic reward per transition (band: min-max over seeds)")
+    axes[0][0].set_ylabel("mean intrinsic reward per transition")
     if axes[0][-1].get_legend_handles_labels()[0]:
         axes[0][-1].legend(fontsize=8)
+    fig.suptitle(f"{experiment.name}: curiosity during training\n{BAND}", fontsize=10)
     fig.tight_layout()
     return fig

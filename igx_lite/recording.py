@@ -13,7 +13,7 @@ What you see: on the left the arena, on the right the rewards.
 * ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
   they stand still during an episode and move between episodes.
 * ``world/agents/<name>``: predators (each its own colour: red, magenta,
-  violet, see :data:`PREDATOR_COLORS`) and prey (green), circles of their true
+  violet, see :data:`igx_lite.palette.PREDATOR_COLORS`) and prey (green), circles of their true
   radius, one position per frame, labelled by role (``predator 0``, ``prey``).
 * ``world/view/<name>``: a faint ring of radius ``view_radius`` around each
   agent: what it can see (absent when the game is fully observable).
@@ -50,7 +50,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from igx_lite import palette
 from igx_lite.env import Scene
+from igx_lite.palette import PREDATOR_COLORS, PREY_COLORS
+from igx_lite.recording_checks import (check_traces, episode_numbers, episode_starts, fsync, verify_recording,
+                                       write_error)
 from igx_lite.recording_layers import (
     CELL_CLASSES,
     LANDMARK,
@@ -80,10 +84,6 @@ VIEW_BOUNDS_HALF = 1.5
 """The 2D view opens on at least [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2, wider if an agent goes further."""
 VIEW_MARGIN = 1.05
 """The bounds reach this factor beyond the furthest agent."""
-PREDATOR_COLORS = ((0.85, 0.15, 0.15), (0.8, 0.2, 0.7), (0.5, 0.3, 0.9))
-"""One colour per predator (repeated beyond three): red, magenta, violet."""
-PREY_COLORS = ((0.2, 0.7, 0.25), (0.1, 0.5, 0.5))
-"""One colour per prey (repeated beyond two): green, teal."""
 
 Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see _times
 
@@ -98,17 +98,12 @@ UNIT_CIRCLE = np.stack([np.cos(_angles), np.sin(_angles)], axis=-1)[np.r_[0:VIEW
 # ---------------------------------------------------------------------------
 def role_names(scene: Scene) -> list[str]:
     """Each agent's role, as the recordings label it: ``predator 0``..., then ``prey`` (or ``prey 0``...)."""
-    P, A = scene.n_predators, scene.n_agents
-    prey = ["prey"] if A - P == 1 else [f"prey {k}" for k in range(A - P)]
-    return [f"predator {k}" for k in range(P)] + prey
+    return palette.role_names(scene.n_predators, scene.n_agents)
 
 
 def agent_colors(scene: Scene) -> np.ndarray:
-    """(n_agents, 3) floats in [0, 1]: one colour per agent, :data:`PREDATOR_COLORS` then :data:`PREY_COLORS`."""
-    P, A = scene.n_predators, scene.n_agents
-    colors = [PREDATOR_COLORS[k % len(PREDATOR_COLORS)] for k in range(P)]
-    colors += [PREY_COLORS[k % len(PREY_COLORS)] for k in range(A - P)]
-    return np.array(colors)
+    """(n_agents, 3) floats in [0, 1]: one colour per agent (:mod:`igx_lite.palette`)."""
+    return palette.agent_colors(scene.n_predators, scene.n_agents)
 
 
 def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
@@ -192,9 +187,9 @@ def write_episodes(
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
     """
     traces = list(traces)
-    _check_traces(scene, traces)
-    starts = _episode_starts(traces, global_steps)
-    episode_ids = _episode_ids(traces, episodes)
+    check_traces(scene, traces)
+    starts = episode_starts(traces, global_steps)
+    episode_ids = episode_numbers(traces, episodes)
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -214,10 +209,10 @@ def write_episodes(
             log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
             rec.flush()
         except RuntimeError as err:  # rerun's file writer stopped, e.g. on a full disk
-            raise _write_error(path, err) from None
+            raise write_error(path, err) from None
         finally:
             rec.disconnect()  # closes the file
-        _fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
+        fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
         verify_recording(tmp, path)  # rerun writes on its own thread and only logs a failed write
         os.replace(tmp, path)
     except BaseException:
@@ -360,97 +355,3 @@ def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
     for trace in traces:
         keys.update(dict.fromkeys(trace.extras))
     return list(keys)
-
-
-def verify_recording(tmp: Path, path: Path) -> None:
-    """Read the recording in ``tmp`` back (its footer and every store) before it becomes ``path``;
-    a :class:`igx_lite.files.WriteError` if it is incomplete, e.g. after a full disk."""
-    import warnings
-
-    from rerun.chunk import RrdReader
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")  # rerun warns, not fails, on a file without its footer
-            reader = RrdReader(tmp)
-            for entry in [*reader.recordings(), *reader.blueprints()]:
-                reader.store(store=entry)
-    except Exception as err:  # rerun raises RuntimeError or a warning for a damaged file
-        raise _write_error(path, f"the recording does not read back: {err}") from None
-
-
-def _write_error(path: Path, why) -> Exception:
-    from igx_lite.files import WriteError
-
-    kept = "the previous file is kept" if path.exists() else "nothing was written"
-    return WriteError(f"writing {path} failed ({why}); {kept}")
-
-
-def _fsync(path: Path) -> None:
-    with open(path, "rb") as f:
-        os.fsync(f.fileno())
-
-
-# ---------------------------------------------------------------------------
-# Checking the inputs: one clear message each, before any file is touched
-# ---------------------------------------------------------------------------
-def _check_traces(scene: Scene, traces: list[EpisodeTrace]) -> None:
-    if not traces:
-        raise ValueError("traces is empty: write_episodes needs at least one EpisodeTrace to record")
-    E, A = len(scene.names), scene.n_agents
-    for k, trace in enumerate(traces):
-        T = trace.length
-        positions = np.shape(trace.positions)
-        if positions != (T + 1, E, 2):
-            raise ValueError(
-                f"traces[{k}].positions has shape {positions}; expected (T + 1, n_entities, 2) = "
-                f"({T + 1}, {E}, 2): {T} steps, and the scene's {E} entities {scene.names}"
-            )
-        if np.shape(trace.rewards) != (T, A):
-            raise ValueError(
-                f"traces[{k}].rewards has shape {np.shape(trace.rewards)}; expected (T, n_agents) = ({T}, {A})"
-            )
-        for key, values in trace.extras.items():
-            if not isinstance(key, str) or not key or key == "extrinsic":
-                raise ValueError(
-                    f"traces[{k}].extras has the key {key!r}; expected a non-empty name other "
-                    "than 'extrinsic' (the rewards are recorded under that name)"
-                )
-            if np.shape(values) != (T, A):
-                raise ValueError(
-                    f"traces[{k}].extras[{key!r}] has shape {np.shape(values)}; "
-                    f"expected (T, n_agents) = ({T}, {A}), like the rewards"
-                )
-
-
-def _as_integers(name: str, values: Sequence[int], n: int) -> np.ndarray:
-    array = np.asarray(values)
-    if array.shape != (n,):
-        raise ValueError(f"{name} has {array.size} entries; expected one per trace, {n}")
-    if array.dtype.kind not in "iu":
-        raise ValueError(f"{name} = {list(values)!r} is not allowed: expected integers")
-    return array.astype(np.int64)
-
-
-def _episode_starts(traces: list[EpisodeTrace], global_steps: Sequence[int] | None) -> np.ndarray:
-    """The global step of each episode's frame 0."""
-    lengths = np.array([trace.length for trace in traces])
-    if global_steps is None:
-        return np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])  # T + 1 frames each
-    starts = _as_integers("global_steps", global_steps, len(traces))
-    if starts[0] < 0:
-        raise ValueError(f"global_steps[0] = {starts[0]} is not allowed: expected an integer >= 0")
-    for k in range(1, len(starts)):
-        earliest = starts[k - 1] + lengths[k - 1]  # the previous episode's last frame
-        if starts[k] < earliest:
-            raise ValueError(
-                f"global_steps[{k}] = {starts[k]} overlaps episode {k - 1}, which runs from "
-                f"{starts[k - 1]} to {earliest}; expected global_steps[{k}] >= {earliest}"
-            )
-    return starts
-
-
-def _episode_ids(traces: list[EpisodeTrace], episodes: Sequence[int] | None) -> np.ndarray:
-    if episodes is None:
-        return np.arange(len(traces))
-    return _as_integers("episodes", episodes, len(traces))

@@ -29,7 +29,7 @@ from igx_lite.locks import folder_lock
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.runner import RunSpec, run_all
 from igx_lite.runs import TESTS, RunFolderError, evaluate_settings, read_metrics
-from igx_lite.train import MAX_SEED
+from igx_lite.train_config import MAX_SEED
 
 RESULTS = "results.json"
 
@@ -286,7 +286,7 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
     from igx_lite.recording import write_episodes
     from igx_lite.rollout import play_episode
     from igx_lite.runs import load_model
-    from igx_lite.train import TEST_SEED
+    from igx_lite.train_config import TEST_SEED
 
     for spec in specs:
         if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live

@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 
 from igx_lite.files import read_json
 from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
+from igx_lite.train_config import TrainConfig
 
 PR_SET_PDEATHSIG = 1
 """Linux prctl option: the signal a process gets when its parent ends."""

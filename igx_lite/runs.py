@@ -1,15 +1,16 @@
 """A run folder: what ``python -m igx_lite train ... --out DIR`` writes.
 
     DIR/metrics.csv      one row per evaluation (returns, losses, wall time)
-    DIR/checkpoint.pt    everything needed to resume (written atomically)
+    DIR/checkpoint.pt    everything needed to resume (written atomically), deleted once the run finishes
     DIR/model.pt         the trained policies (and curiosity modules) alone, no optimiser state
     DIR/summary.json     written last: method, seed, episodes, steps, train_seconds,
                          test returns, exploration diagnostics, the config, provenance
     DIR/tests.json       the trained policies tested in other settings (TEST_SETTINGS),
                          written on demand by :func:`evaluate_settings` (``reproduce`` does)
 
-A folder with ``summary.json`` holds a finished run; one with only a checkpoint,
-an unfinished run that ``resume=True`` continues exactly. While a run writes, it holds
+A folder with ``summary.json`` holds a finished run; one with a checkpoint and no summary,
+an unfinished run that ``resume=True`` continues exactly. A finished run needs no checkpoint
+(replay buffer, critics and optimiser state: tens of MB), so it is deleted after the summary is written. While a run writes, it holds
 the folder's lock (``DIR/.lock``, :mod:`igx_lite.locks`): a second writer is refused.
 """
 
@@ -102,6 +103,7 @@ def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progre
         remove_temporaries(out)  # writes a killed run left half-done
         if (out / SUMMARY).exists():  # finished: nothing to resume, nothing to rewrite
             read_metrics(out)
+            (out / CHECKPOINT).unlink(missing_ok=True)  # a kill fell between the summary and the deletion
             return json.loads((out / SUMMARY).read_text())
         return _train(config, out, resume, progress, command)
 
@@ -156,6 +158,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
         "provenance": provenance(command or "igx_lite.runs.train_run", threads=config.threads),
     }
     atomic_write_json(out / SUMMARY, summary)
+    checkpoint.unlink(missing_ok=True)  # the run is finished: nothing left to resume
     return summary
 
 

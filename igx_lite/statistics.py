@@ -65,6 +65,24 @@ def bootstrap_ci(statistic, *samples, seed: int = 0, resamples: int = 10_000) ->
     return float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
+def curve_band(values, seed: int = 0, resamples: int = 2_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The mean over seeds of learning curves ``values`` (seeds, points), and a 95% percentile bootstrap
+    interval of that mean at every point (``scipy.stats.bootstrap`` along the seeds, all points at once).
+    With one seed, or where every seed agrees, the interval is the mean itself."""
+    values = np.asarray(values, dtype=float)
+    mean = values.mean(axis=0)
+    if len(values) < 2:
+        return mean, mean.copy(), mean.copy()
+    spread = np.ptp(values, axis=0) > 0
+    lo, hi = mean.copy(), mean.copy()
+    if spread.any():
+        result = stats.bootstrap((values[:, spread],), np.mean, axis=0, n_resamples=resamples,
+                                 confidence_level=0.95, method="percentile", vectorized=True,
+                                 rng=np.random.default_rng(seed))
+        lo[spread], hi[spread] = result.confidence_interval.low, result.confidence_interval.high
+    return mean, lo, hi
+
+
 def probability_of_improvement(x, y) -> float:
     """P(X > Y) + P(X = Y) / 2 for a random seed of each arm: the Mann-Whitney U statistic over n m
     (Agarwal et al. 2021's probability of improvement, for one task)."""

@@ -186,6 +186,26 @@ try:
 except WriteError as err:
     print(err)
 """
+FAILED_RECORDING = """
+import resource, sys
+from pathlib import Path
+from igx_lite.env import GameConfig, TagGame
+from igx_lite.files import WriteError
+from igx_lite.recording import write_episodes
+from igx_lite.rollout import play_episode
+
+game = TagGame(GameConfig(max_steps=100))
+still = lambda obs: [0] * game.n_agents
+path = write_episodes(Path(sys.argv[1]) / "e.rrd", game.scene(), [play_episode(game, still, 0)])
+previous = path.read_bytes()
+resource.setrlimit(resource.RLIMIT_FSIZE, (len(previous) + 20_000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+try:
+    write_episodes(path, game.scene(), [play_episode(game, still, seed) for seed in range(5)])
+    print("written")
+except WriteError as err:
+    print(err)
+print("kept" if path.read_bytes() == previous else "changed")
+"""
 CHILD_SECONDS = 60
 """A write that fails must fail, not hang: the child is stopped (and the test fails) after this long."""
 
@@ -266,3 +286,18 @@ run_all([RunSpec(config, Path({str(tmp_path / 'run')!r}))], workers=1, progress=
         for p in psutil.Process().children(recursive=True) + workers:
             if p.is_running():
                 p.kill()
+
+
+def test_a_recording_too_large_for_the_disk_keeps_the_previous_one_and_says_so(tmp_path):
+    """``ulimit -f`` while rerun writes a recording (on its own thread): an error naming the file, the
+    previous recording untouched, no temporary left, and no hang (the child has CHILD_SECONDS)."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", FAILED_RECORDING, str(tmp_path)], capture_output=True, text=True,
+                          cwd=root, timeout=CHILD_SECONDS)
+    assert done.returncode == 0, done.stderr
+    assert "e.rrd failed" in done.stdout and "the previous file is kept" in done.stdout, done.stdout
+    assert done.stdout.rstrip().endswith("kept")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.rrd"]

@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from igx_lite.env import GameConfig, TagGame
+from igx_lite.env import TagGame
 from igx_lite.evader import evader_actions
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig

@@ -118,7 +118,7 @@ SMALL_ICM = small_run("icm", seed=2)
 
 
 def test_an_icm_run_logs_intrinsic_rewards_and_resumes_exactly_with_its_module(tmp_path, monkeypatch):
-    whole = train_run(SMALL_ICM, tmp_path / "whole", progress=False)
+    train_run(SMALL_ICM, tmp_path / "whole", progress=False)
     rows = (tmp_path / "whole" / "metrics.csv").read_text().splitlines()
     header = rows[0].split(",")
     for name in ("adversary_0", "agent_0"):

@@ -68,24 +68,40 @@ def test_an_existing_run_is_never_overwritten(tmp_path):
     train_run(SMALL, tmp_path / "r", progress=False)
     with pytest.raises(RunFolderError, match="finished run"):
         train_run(SMALL, tmp_path / "r", progress=False)
-    (tmp_path / "r" / "summary.json").unlink()
+    unfinished_run(tmp_path / "u")
     with pytest.raises(RunFolderError, match="--resume"):
-        train_run(SMALL, tmp_path / "r", progress=False)
+        train_run(SMALL, tmp_path / "u", progress=False)
+
+
+def unfinished_run(folder: Path, episodes: int = 3) -> Path:
+    """A run folder holding only the checkpoint of SMALL after a few episodes: what a kill leaves."""
+    trainer = Trainer(SMALL)
+    for _ in range(episodes):
+        trainer.run_episode()
+    return trainer.save(folder / "checkpoint.pt")
+
+
+def test_a_finished_run_keeps_no_checkpoint(tmp_path):
+    train_run(SMALL, tmp_path / "r", progress=False)
+    assert not (tmp_path / "r" / "checkpoint.pt").exists()
+    # A kill between the summary and the deletion leaves one: the next call on the finished folder removes it.
+    unfinished_run(tmp_path / "r")
+    train_run(SMALL, tmp_path / "r", resume=True, progress=False)
+    assert not (tmp_path / "r" / "checkpoint.pt").exists()
 
 
 def test_a_corrupt_checkpoint_gives_one_clear_error(tmp_path):
-    train_run(SMALL, tmp_path / "r", progress=False)
-    path = tmp_path / "r" / "checkpoint.pt"
+    path = unfinished_run(tmp_path / "r")
     path.write_bytes(path.read_bytes()[:1000])
     with pytest.raises(CheckpointError, match="not a readable igx_lite checkpoint"):
         Trainer.resume(SMALL, path)
 
 
 def test_a_checkpoint_of_another_configuration_is_refused_naming_the_fields(tmp_path):
-    train_run(SMALL, tmp_path / "r", progress=False)
+    path = unfinished_run(tmp_path / "r")
     other = SMALL.with_(maddpg=MADDPGConfig(hidden=16, batch_size=32, warmup=40, update_every=5, tau=0.5))
     with pytest.raises(CheckpointError, match=r"maddpg\.tau"):
-        Trainer.resume(other, tmp_path / "r" / "checkpoint.pt")
+        Trainer.resume(other, path)
 
 
 def test_summary_holds_what_the_command_line_promises(tmp_path):
@@ -137,8 +153,8 @@ def test_the_command_line_trains_a_run_into_its_folder(tmp_path):
     ok = run_cli("train", "--episodes", "4", "--steps", "10", "--eval-every", "2", "--checkpoint-every", "2",
                  "--test-episodes", "2", "--batch-size", "16", "--warmup", "16", "--out", str(tmp_path / "r"), "--quiet")
     assert ok.returncode == 0, ok.stderr
-    assert {p.name for p in (tmp_path / "r").iterdir()} == {"summary.json", "metrics.csv", "checkpoint.pt", "model.pt",
-                                                         ".lock"}
+    # The checkpoint (replay buffer, critics, optimisers) is deleted once the run is finished.
+    assert {p.name for p in (tmp_path / "r").iterdir()} == {"summary.json", "metrics.csv", "model.pt", ".lock"}
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["config"]["maddpg"]["batch_size"] == 16 and summary["steps"] == 10
 
