@@ -136,6 +136,44 @@ class Report:
         lines.append(f"random play: {self.baseline['what']}; commit {base['commit']}, {base['date']}")
         return "\n".join(lines)
 
+    def columns_text(self) -> str:
+        """The experiment's columns: run group, method, episode length, exploration steps, the paper's numbers;
+        and the seeds of training, evaluation and test."""
+        from igx_lite.train_config import EVAL_SEED, TEST_SEED
+
+        lines = [f"{self.name}, the claim the kit records: {self.exp.claim!r}\n",
+                 f"{'column':24s} {'run group':12s} {'method':6s} {'steps':>5s} {'explore':>7s} {'episodes':>8s} "
+                 f"{'test':>4s} {'paper: prey':>11s} {'predator':>8s}"]
+        for label, group in self.exp.columns.items():
+            c = group_config(group, seed=0)
+            explore = str(c.goexplore.explore_steps) if c.method == "igx" else "-"
+            paper = self.exp.paper[label]
+            numbers = f"{paper[0]:11.2f} {paper[1]:8.2f}" if paper else f"{'-':>11s} {'-':>8s}"
+            lines.append(f"{label:24s} {group:12s} {c.method:6s} {c.game.max_steps:5d} {explore:>7s} {c.episodes:8d} "
+                         f"{c.test_episodes:4d} {numbers}")
+        lines.append(f"\nevaluation during training: every {c.eval_every} episodes, {c.eval_episodes} greedy episodes on "
+                     f"seeds {EVAL_SEED:,} + j\ntest after training: {TEST_EPISODES} greedy episodes on held-out seeds "
+                     f"{TEST_SEED:,} + j\ntraining episode k of run seed s resets with s * 1,000,000 + k")
+        return "\n".join(lines)
+
+    def gradient_steps_text(self) -> str:
+        """Gradient steps per run in each MADDPG preset, at each of the experiment's episode lengths (interpretation 1)."""
+        from igx_lite.experiments import EPISODES
+        from igx_lite.maddpg import PRESETS
+
+        lines = []
+        for steps in sorted({group_config(g, 0).game.max_steps for g in self.groups_needed}, reverse=True):
+            env_steps = EPISODES * steps  # the policy's own steps in a run (exploration phases not counted)
+            for preset, cfg in PRESETS.items():
+                # gradient steps of a run whose buffer grows one row per step (MADDPG, ICM); I-Go-Explore's
+                # exploration phases fill the buffer sooner, so its first update comes a little earlier
+                updates = env_steps // cfg.update_every - (cfg.warmup - 1) // cfg.update_every
+                lines.append(f"{EPISODES} x {steps:3d} steps, preset {preset:8s} (update_every = {cfg.update_every:3d}, "
+                             f"batch {cfg.batch_size}): {updates:6,d} gradient steps")
+        lines.append(f"paper: 18,005 s per ICM run of {EPISODES * 100:,} steps = {18005 / (EPISODES * 100) * 1e3:.0f} ms "
+                     "per environment step")
+        return "\n".join(lines)
+
     # -- tables ----------------------------------------------------------------------------------
     def caption(self, what: str, provenance: dict | None = None, groups: dict | None = None) -> str:
         groups, provenance = groups or self.groups, provenance or self.provenance
@@ -267,6 +305,21 @@ class Report:
                     started += 1
         return (group_results(specs, summaries) if specs else {}), summaries, started
 
+    def per_step_text(self, planned_seeds: int) -> tuple[str, str | None]:
+        """What the per-step regime holds so far, and (when it holds runs) its table as markdown."""
+        per_step, summaries, started = self.per_step()
+        planned, finished = len(self.groups_needed) * planned_seeds, len(summaries)
+        command = f"python -m igx_lite reproduce {self.name} --preset per-step --seeds {planned_seeds}"
+        if not per_step:
+            return (f"per-step regime: not yet produced ({finished} of {planned} runs finished, {started} unfinished); "
+                    f"regenerate with `{command}`"), None
+        counts = ", ".join(f"{g}: {len(per_step[g]['seeds']) if g in per_step else 0} seed(s)" for g in self.groups_needed)
+        text = (f"per-step regime: {finished} of {planned} runs finished ({started} unfinished); {counts}\n"
+                f"(re)generate the rest with `{command}` (finished runs are skipped)")
+        table = (self.caption("per-step regime, test returns (only the runs that exist)", provenance_of(summaries), per_step)
+                 + self.table(groups=per_step))
+        return text, table
+
     # -- figures ---------------------------------------------------------------------------------
     def plot_seeds(self, columns=None, positions=None, width: float = 0.3, xlabel: str | None = None):
         """Each seed's test return as a dot, our mean with its 95% interval, the paper's run and random play."""
@@ -397,4 +450,32 @@ class Report:
         return smallest_detectable_difference(sd, len(va), len(vb))
 
 
-__all__ = ["Report", "Verdict", "interval", "judge", "compare_values", "provenance_of", "PAPER_SECONDS"]
+
+
+
+def rerun_experiment(name: str, root: Path, smoke: bool, rerun: bool, seeds: int, preset: str) -> dict | None:
+    """The notebooks' "running it yourself" cell: under test (``smoke``) the whole path, tiny, in a temporary
+    folder, its numbers labelled as meaningless; with ``rerun`` the experiment trained again into ``root/runs``;
+    else only the command that would do it."""
+    import shutil
+    import tempfile
+
+    from igx_lite.reproduce import format_table, reproduce
+
+    if smoke:
+        out = Path(tempfile.mkdtemp(prefix=f"igx_{name}_smoke_"))
+        print("SMOKE RUN (make test): a few tiny runs, to prove the path works; its numbers mean nothing.\n")
+        result = reproduce((name,), seeds=2, out=out, smoke=True, workers=1, progress=False)
+    elif rerun:
+        out = root / "runs"
+        result = reproduce((name,), seeds=seeds, preset=preset, out=out, workers=2)
+    else:
+        print(f"RERUN = False: nothing trained. Set RERUN = True in the parameters to train {name} again "
+              f"({seeds} seeds, preset {preset}) into runs/{preset}/; the command line does the same:\n"
+              f"    python -m igx_lite reproduce {name} --seeds {seeds} --preset {preset} --out runs")
+        return None
+    print(format_table(name, result["groups"], "train"))  # reproduce printed the test tables
+    print(f"\nwrote {sorted(p.name for p in (out / result['preset']).iterdir())} under {out / result['preset']}")
+    if smoke:
+        shutil.rmtree(out)
+    return result

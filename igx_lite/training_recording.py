@@ -33,12 +33,14 @@ its policy's cells and its detached cells in separate views, and its metrics.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import rerun.blueprint as rrb
+import torch
 
-from igx_lite.env import Scene
+from igx_lite.env import Scene, TagGame
 from igx_lite.recording import VIEW_BOUNDS_HALF, VIEW_MARGIN, role_names, write_episodes
 from igx_lite.recording_layers import (
     ARCHIVE_CELL,
@@ -66,6 +68,8 @@ METRICS = {  # key of metrics.csv (without the agent) -> colour of its line
     "cells_recent": (0.2, 0.45, 0.85),
     "archive_size": (0.13, 0.57, 0.55),
 }
+CURIOSITY_COLOR = (0.55, 0.25, 0.75)
+"""The curiosity series: each recorded episode's mean intrinsic reward per step, per agent."""
 """The time series recorded per agent at every evaluation, one colour per meaning."""
 
 
@@ -90,6 +94,7 @@ class TrainingRecorder:
         self._step_at = {}  # trainer.episode -> global step (exploration included) when it was reached
         self._rows = 0  # evaluation rows of trainer.metrics already pictured
         self.detached = {}  # evaluation episode -> the detached cells of each agent, as pictured
+        self.curiosity = []  # per recorded episode (methods with curiosity): each agent's mean intrinsic reward
 
     def __call__(self, trainer) -> None:
         self._detachment(trainer)  # the evaluation after the previous episode, if there was one
@@ -99,7 +104,10 @@ class TrainingRecorder:
             return
         ep, game = trainer.last_episode, trainer.game
         visible = _visibility(ep["positions"], game.n_agents, game.config.view_radius)
-        self.traces.append(EpisodeTrace(ep["seed"], ep["actions"], ep["positions"], ep["rewards"], visible))
+        trace = EpisodeTrace(ep["seed"], ep["actions"], ep["positions"], ep["rewards"], visible)
+        if trainer.curiosity is not None:
+            trace = self._with_curiosity(trainer, trace)
+        self.traces.append(trace)
         self.starts.append(ep["global_step"])
         self.episodes.append(episode)
         after = ep["global_step"] + len(ep["actions"])  # the frame where the episode ends
@@ -107,6 +115,23 @@ class TrainingRecorder:
         phase = ep["phase"]
         if phase is not None and phase["steps"] > 0:
             self.paths.append((after, episode, phase["positions"][:, : game.n_agents]))
+
+    def _with_curiosity(self, trainer, trace: EpisodeTrace) -> EpisodeTrace:
+        """The episode's intrinsic rewards as the curiosity module sees them now, at the episode's end: the
+        episode is replayed in a game of its own (the trainer's is not touched) to get its observations, and
+        the module only reads (its running statistics do not move)."""
+        game = TagGame(trainer.config.game)
+        observations = [game.reset(seed=trace.seed)]
+        for actions in trace.actions:
+            observations.append(game.step(actions)[0])
+        replayed = np.array(observations)  # (T + 1, A, D)
+        if not np.array_equal(game.snapshot().pos, trace.positions[-1]):
+            raise RuntimeError("the recorded episode does not replay to the same positions; cannot add its curiosity")
+        obs = torch.from_numpy(replayed[:-1])
+        intrinsic = trainer.curiosity.intrinsic_reward(obs, torch.from_numpy(trace.actions), torch.from_numpy(replayed[1:]))
+        intrinsic = intrinsic.numpy()
+        self.curiosity.append(intrinsic.mean(axis=0))  # (A,): this episode's mean per step
+        return replace(trace, extras={"intrinsic": intrinsic})
 
     def _detachment(self, trainer) -> None:
         """At a new evaluation: each agent's detached cells, as the newest metrics row counted them.
@@ -163,6 +188,13 @@ class TrainingRecorder:
                 if rows and f"{key}_{name}" in rows[0]:
                     values = np.array([row[f"{key}_{name}"] for row in rows], dtype=float)
                     series.append(SeriesLayer(f"metrics/{name}/{key}", steps, values, f"{role} {key}", color, episodes))
+        if self.curiosity:  # one point per recorded episode, at the step where it ended
+            ends = np.array([start + len(t.actions) for start, t in zip(self.starts, self.traces)], dtype=np.int64)
+            means = np.array(self.curiosity)  # (recorded episodes, A)
+            for i, (name, role) in enumerate(zip(trainer.game.agent_names, role_names(trainer.game.scene()))):
+                series.append(SeriesLayer(f"metrics/{name}/curiosity", ends, means[:, i],
+                                          f"{role} curiosity (mean intrinsic reward per step)", CURIOSITY_COLOR,
+                                          np.array(self.episodes, dtype=np.int64)))
         return series
 
     def write(self, path: str | Path, trainer) -> Path:
@@ -173,7 +205,8 @@ class TrainingRecorder:
         paths = [PathLayer("exploration", step, points, episode) for step, episode, points in self.paths]
         archive = [layer.centers for layer in self.layers if layer.path.startswith("archive/") and len(layer.centers)]
         half = VIEW_BOUNDS_HALF if not archive else max(VIEW_BOUNDS_HALF, VIEW_MARGIN * np.abs(np.concatenate(archive)).max())
-        layout = training_blueprint(scene, trainer.explorer is not None, trainer.config.episodes, half)
+        layout = training_blueprint(scene, trainer.explorer is not None, trainer.config.episodes, half,
+                                    has_curiosity=bool(self.curiosity))
         legend = TextLayer("legend", legend_text(trainer.config.episodes, trainer.explorer is not None))
         return write_episodes(path, scene, self.traces, global_steps=self.starts, episodes=self.episodes,
                               layers=self.layers + paths + self._metrics(trainer) + [legend],
@@ -196,7 +229,8 @@ def legend_text(episodes: int, has_archive: bool) -> str:
     return "\n".join(lines)
 
 
-def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_half: float) -> rrb.Blueprint:
+def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_half: float,
+                       has_curiosity: bool = False) -> rrb.Blueprint:
     """A row per agent: its archive (I-Go-Explore), its policy's cells and its detached cells in separate
     views, then its detachment and cell counts; the legend on the right; the ``episode`` timeline."""
     arena = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
@@ -220,11 +254,14 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
             origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}/detached"],
             visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)))
         counts = [f"+ /metrics/{name}/{key}" for key in METRICS if key != "detachment"]
-        views.append(rrb.Vertical(
-            rrb.TimeSeriesView(name=f"{role}: detachment", origin="metrics",
-                               contents=[f"+ /metrics/{name}/detachment"]),
-            rrb.TimeSeriesView(name=f"{role}: cells ever, recent" + (", archive size" if has_archive else ""),
-                               origin="metrics", contents=counts)))
+        series = [rrb.TimeSeriesView(name=f"{role}: detachment", origin="metrics",
+                                     contents=[f"+ /metrics/{name}/detachment"]),
+                  rrb.TimeSeriesView(name=f"{role}: cells ever, recent" + (", archive size" if has_archive else ""),
+                                     origin="metrics", contents=counts)]
+        if has_curiosity:
+            series.append(rrb.TimeSeriesView(name=f"{role}: curiosity (mean intrinsic reward per step)",
+                                             origin="metrics", contents=[f"+ /metrics/{name}/curiosity"]))
+        views.append(rrb.Vertical(*series))
         rows.append(rrb.Horizontal(*views))
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Vertical(*rows), rrb.TextDocumentView(name="Legend", origin="legend"),

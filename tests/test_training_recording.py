@@ -161,3 +161,31 @@ def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detac
     names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
              if "ViewBlueprint:display_name" in p]
     assert not any("archive" in n for n in names) and any(n.startswith("prey: detached cells") for n in names)
+
+
+def test_a_curious_runs_recording_carries_its_curiosity_per_step_and_per_episode(tmp_path):
+    """Each recorded episode's intrinsic rewards, from the module as it stood at the episode's end, and a
+    series of their means; the last one recomputed here from the module that trained."""
+    trainer, recorder, path, _ = train_and_record(TINY.with_(method="icm"), 1, tmp_path)
+    assert len(recorder.curiosity) == len(recorder.traces) == trainer.config.episodes
+    last = recorder.traces[-1]
+    assert last.extras["intrinsic"].shape == last.rewards.shape
+    # The final recorded episode's intrinsic rewards are the module's at the end of training.
+    import torch
+    from igx_lite.env import TagGame
+
+    game = TagGame(trainer.config.game)
+    observations = [game.reset(seed=last.seed)] + [game.step(a)[0] for a in last.actions]
+    obs = torch.from_numpy(np.array(observations))
+    expected = trainer.curiosity.intrinsic_reward(obs[:-1], torch.from_numpy(last.actions), obs[1:]).numpy()
+    assert recorder.episodes[-1] == trainer.episode - 1  # recorded after the last episode: nothing learnt since
+    assert np.allclose(last.extras["intrinsic"], expected) and expected.max() > 0
+    for i, name in enumerate(trainer.game.agent_names):
+        steps = temporal_columns(path, f"/rewards/{name}/intrinsic")
+        assert len(steps["Scalars:scalars"]) == sum(t.length for t in recorder.traces)
+        series = temporal_columns(path, f"/metrics/{name}/curiosity")
+        assert series["episode"] == recorder.episodes
+        assert [v[0] for v in series["Scalars:scalars"]] == pytest.approx([m[i] for m in recorder.curiosity])
+    names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
+             if "ViewBlueprint:display_name" in p]
+    assert sum(n.startswith("prey: curiosity") for n in names) == 1

@@ -1,0 +1,85 @@
+"""Opening a kit recording where students are: the native viewer, a browser, or inline in a notebook.
+
+    .venv/bin/rerun data/default/recordings/training_long_igx50.rrd               # the native viewer
+    .venv/bin/rerun --serve-web --bind 127.0.0.1 data/.../training_long_igx50.rrd  # a browser on localhost
+
+:func:`serve_web` does the second from Python (the test suite opens it in headless Chromium);
+:func:`show_inline` puts the viewer widget (``rerun-notebook``) in a notebook cell. The widget's output is
+widget state pointing at a local server: useless offline, so the notebooks never commit it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from urllib.parse import quote
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now (the OS picks it)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def rerun_executable() -> str:
+    """The ``rerun`` command of this environment (the one beside the running Python), else the one on PATH."""
+    beside = Path(sys.executable).with_name("rerun")
+    found = str(beside) if beside.exists() else shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("no `rerun` command: install the environment with `make venv`")
+    return found
+
+
+def web_url(web_port: int, grpc_port: int) -> str:
+    """The address of the web viewer that shows what the gRPC server on ``grpc_port`` serves."""
+    return f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/proxy', safe='')}"
+
+
+@contextlib.contextmanager
+def serve_web(path: str | Path, wait: float = 30.0):
+    """``rerun --serve-web`` on ``path`` on localhost, on free ports; yields the viewer's URL, and stops the
+    server (and the viewer process the ``rerun`` wrapper starts) on exit."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such recording")
+    web_port, grpc_port = free_port(), free_port()
+    server = subprocess.Popen([rerun_executable(), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port",
+                               str(web_port), "--port", str(grpc_port), str(path)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + wait
+        while True:  # until the web server answers
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", web_port), timeout=1):
+                break
+            if server.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"`rerun --serve-web {path}` did not start (exit code {server.poll()})")
+            time.sleep(0.2)
+        yield web_url(web_port, grpc_port)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(server.pid, signal.SIGTERM)  # the wrapper and the viewer binary it runs
+        server.wait(timeout=10)
+
+
+def show_inline(path: str | Path, width: int | str = "auto", height: int = 720) -> None:
+    """Display the viewer widget in a notebook cell, showing the recording in ``path`` (with its stored layout).
+
+    The widget's JavaScript comes from this environment (``RERUN_NOTEBOOK_ASSET=serve-local``), not from
+    the internet. Never commit the cell's output."""
+    import rerun as rr
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such recording")
+    os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
+    rec = rr.RecordingStream("igx_lite", recording_id=f"inline/{path.stem}")
+    rec.log_file_from_path(path)
+    rec.notebook_show(width=width, height=height)

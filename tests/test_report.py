@@ -1,0 +1,61 @@
+"""igx_lite.report: what notebooks 04-06 show, read from the committed data/ (nothing is trained)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from igx_lite.files import repository_root
+from igx_lite.report import Report, Verdict, compare_values, interval, judge
+from igx_lite.reproduce import ci95
+from igx_lite.statistics import smallest_detectable_difference
+
+DATA = repository_root() / "data"
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    return Report("exp1", DATA)
+
+
+def test_the_table_holds_every_column_with_the_numbers_of_results_json(exp1):
+    table = exp1.table().splitlines()
+    assert len(table) == 2 + len(exp1.exp.columns)
+    results = json.loads((DATA / "default" / "results.json").read_text())["groups"]
+    for row, (label, group) in zip(table[2:], exp1.exp.columns.items()):
+        assert row.startswith(f"| {label}, `{group}` | {len(results[group]['seeds'])} |")
+        assert interval(results[group]["test_prey"]) in row and interval(results[group]["test_predator"]) in row
+
+
+def test_a_verdict_follows_the_interval_rule_and_welchs_test(capsys):
+    apart = compare_values("a", [10.0, 11.0, 12.0], [0, 1, 2], "b", [0.0, 1.0, 2.0], [0, 1, 2], "prey")
+    assert apart.sign == 1 and apart.lean == 1 and apart.p < 0.05
+    assert "HIGHER (intervals apart" in capsys.readouterr().out and judge(apart, +1).startswith("SUPPORTED")
+    assert judge(apart, -1).startswith("CONTRADICTED")
+    overlap = compare_values("a", [0.0, 5.0, 10.0], [0, 1, 2], "b", [1.0, 4.0, 9.0], [0, 1, 2], "prey")
+    assert overlap.sign == 0 and overlap.lean == 0 and judge(overlap, +1) == "NOT SHOWN (intervals overlap)"
+    assert "Welch's test alone" in judge(Verdict(0, -1, 0.01), +1)
+
+
+def test_the_report_compares_the_committed_seeds(exp1, capsys):
+    v = exp1.compare("I-Go-Explore", "ICM", "prey")
+    a, b = exp1.groups["long_igx50"]["test_prey"], exp1.groups["long_icm"]["test_prey"]
+    (ma, ha), (mb, hb) = ci95(a), ci95(b)
+    assert v.sign == (1 if ma - ha > mb + hb else -1 if ma + ha < mb - hb else 0)
+    out = capsys.readouterr().out
+    assert f"{ma:8.2f} +/- {ha:6.2f}" in out and "paper: -268.83 vs -786.62" in out
+    # What the seeds could have seen: the power analysis at the two groups' pooled spread.
+    sd = np.sqrt((np.var(a, ddof=1) + np.var(b, ddof=1)) / 2)
+    assert exp1.smallest_detectable("I-Go-Explore", "ICM") == smallest_detectable_difference(sd, len(a), len(b)) > 0
+
+
+def test_the_provenance_names_every_run_and_the_baseline(exp1):
+    text = exp1.describe()
+    n = sum(len(exp1.groups[g]["seeds"]) for g in exp1.groups_needed)
+    assert text.startswith(f"data/default, this experiment: {n} runs") and "random play:" in text
+    assert "Intel" in exp1.provenance["machine"] or "AMD" in exp1.provenance["machine"]
+
+
+def test_a_missing_results_file_names_the_command_that_writes_it(tmp_path):
+    with pytest.raises(FileNotFoundError, match="python -m igx_lite reproduce exp2"):
+        Report("exp2", tmp_path)

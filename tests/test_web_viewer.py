@@ -1,0 +1,117 @@
+"""The committed training recording, opened in the web viewer in a real headless browser: its views appear.
+
+The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the check reads pixels: once
+the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the prey's
+green and the first predator's red, in the amounts that the default layout's views draw them. A page that
+loads but shows no recording, or shows it without the kit's views, holds none of them.
+
+Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
+the test is skipped and says so.
+"""
+
+import base64
+import io
+import json
+import shutil
+import subprocess
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+from igx_lite.files import repository_root
+from igx_lite.palette import PREDATOR_COLORS, PREY_COLORS
+from igx_lite.training_recording import DETACHED_COLOR
+from igx_lite.viewer import free_port, serve_web
+
+RECORDING = repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"
+BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
+SECONDS = 240
+"""How long the recording may take to stream in and render (about 20-60 s on 2 idle cores)."""
+TOLERANCE = 0.06
+"""How far (per RGB channel, in [0, 1]) a pixel may be from a colour and still count as it."""
+ENOUGH = {"detached cells (orange)": (DETACHED_COLOR, 300), "prey (green)": (PREY_COLORS[0], 30),
+          "predator 0 (red)": (PREDATOR_COLORS[0], 30)}
+"""Colour -> the fewest pixels of it that show the view is drawn (a detached cell is about 5 x 5 pixels)."""
+
+
+def pixels_of(image: np.ndarray, color) -> int:
+    return int(np.all(np.abs(image[..., :3] - np.asarray(color)) < TOLERANCE, axis=-1).sum())
+
+
+class Browser:
+    """Headless Chromium driven over the DevTools protocol (websocket-client)."""
+
+    def __init__(self, profile):
+        import websocket
+
+        self.port = free_port()
+        self.process = subprocess.Popen(
+            [BROWSER, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+             "--window-size=1500,950", f"--remote-debugging-port={self.port}", f"--user-data-dir={profile}",
+             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                tabs = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json", timeout=2).read())
+                page = next(t for t in tabs if t["type"] == "page")
+                break
+            except (OSError, StopIteration, ValueError):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("headless Chromium did not start")
+                time.sleep(0.5)
+        self.socket = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=60)
+        self.calls = 0
+
+    def call(self, method: str, **params) -> dict:
+        self.calls += 1
+        self.socket.send(json.dumps({"id": self.calls, "method": method, "params": params}))
+        while True:
+            message = json.loads(self.socket.recv())
+            if message.get("id") == self.calls:
+                return message.get("result", {})
+
+    def screenshot(self) -> np.ndarray:
+        import matplotlib.image
+
+        png = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        return matplotlib.image.imread(io.BytesIO(png), format="png")  # (H, W, 4) floats in [0, 1]
+
+    def close(self):
+        self.socket.close()
+        self.process.kill()
+        self.process.wait(timeout=10)
+
+
+@pytest.mark.skipif(BROWSER is None, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
+    assert RECORDING.is_file(), f"{RECORDING} is missing: python -m igx_lite reproduce recording"
+    with serve_web(RECORDING) as url:
+        browser = Browser(tmp_path / "profile")
+        try:
+            browser.call("Page.navigate", url=url)
+            deadline, counts = time.monotonic() + SECONDS, {}
+            while time.monotonic() < deadline:
+                time.sleep(5)
+                image = browser.screenshot()
+                counts = {what: pixels_of(image, color) for what, (color, _) in ENOUGH.items()}
+                if all(counts[what] >= n for what, (_, n) in ENOUGH.items()):
+                    break
+            else:
+                import matplotlib.image
+
+                matplotlib.image.imsave(tmp_path / "last.png", image)
+                pytest.fail(f"after {SECONDS} s the viewer shows {counts} pixels, expected at least "
+                            f"{ {w: n for w, (_, n) in ENOUGH.items()} }; last screenshot: {tmp_path / 'last.png'}")
+        finally:
+            browser.close()
+
+
+def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
+    from igx_lite.viewer import show_inline, web_url
+
+    assert web_url(9090, 9876) == "http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy"
+    for opener in (lambda p: serve_web(p).__enter__(), show_inline):
+        with pytest.raises(FileNotFoundError, match="no such recording"):
+            opener(tmp_path / "none.rrd")
