@@ -59,3 +59,24 @@ def test_the_provenance_names_every_run_and_the_baseline(exp1):
 def test_a_missing_results_file_names_the_command_that_writes_it(tmp_path):
     with pytest.raises(FileNotFoundError, match="python -m igx_lite reproduce exp2"):
         Report("exp2", tmp_path)
+
+
+def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the_analysis(tmp_path):
+    from igx_lite.experiment4 import ARMS, PRIMARY, SECONDARY
+    from igx_lite.report import exp4_conclusion, exp4_status
+    from igx_lite.statistics import analyse_exp4
+
+    done, record, complete = exp4_status(tmp_path)  # nothing there yet
+    assert record is None and not complete and set(done.values()) == {0}
+    rng = np.random.default_rng(0)
+    measures = {arm.label: [{"test_contacts": float(c), "auc": float(c), "first_reliable_catch": 100.0}
+                            for c in rng.normal(5.0 + (arm.label == PRIMARY[0]) * 3.0, 1.0, 12)] for arm in ARMS}
+    analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
+    text = exp4_conclusion({"seeds": 12, "episodes": 2000, "smoke": False, "analysis": analysis})
+    p = analysis["primary"]
+    lines = text.splitlines()
+    assert p["verdict"] == "HELPS" and f"difference of {p['difference']:+.2f}" in lines[1] and "HELPS" in lines[1]
+    assert "I-Go-Explore (live) vs MADDPG on auc" in lines[4]  # significant here, after Holm's correction
+    assert "ICM (live) vs MADDPG" not in lines[4] and "SMOKE" not in text
+    smoke = exp4_conclusion({"seeds": 12, "episodes": 2000, "smoke": True, "analysis": analysis})
+    assert smoke.startswith("SMOKE RUN")
