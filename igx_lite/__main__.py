@@ -80,16 +80,18 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
-    bench.add_argument("what", choices=["env", "train", "learn"],
+    bench.add_argument("what", choices=["env", "train", "learn", "floor"],
                        help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
-                       "learn: several seeds trained, then played against random agents")
+                       "learn: several seeds trained, then played against random agents; floor: one per-step "
+                       "learning step against the time of its own matrix multiplies alone")
     bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
                        help="train/learn: MADDPG preset (default: %(default)s)")
     bench.add_argument("--episodes", type=positive_int, default=None,
                        help="train/learn: training episodes (default: 500; train with per-step: 20)")
-    bench.add_argument("--method", nargs="+", choices=list(METHODS), default=["maddpg"],
-                       help="train: the methods to time; learn: the method to train (the first) (default: maddpg)")
-    bench.add_argument("--threads", type=positive_int, default=1, help="train: torch threads (default: 1)")
+    bench.add_argument("--method", nargs="+", choices=list(METHODS), default=None,
+                       help="train, floor: the methods to time; learn: the method to train (the first) "
+                       "(default: maddpg; floor: maddpg icm)")
+    bench.add_argument("--threads", type=positive_int, default=1, help="train, floor: torch threads (default: 1)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
     bench.add_argument("--workers", type=workers_arg(), default=2, help="learn: parallel runs (default: 2)")
     bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
@@ -194,7 +196,12 @@ def bench_command(args: argparse.Namespace) -> int:
     from igx_lite import bench
 
     presets = list(PRESETS) if args.preset == "both" else [args.preset]
-    if args.what == "env":
+    args.method = args.method or (["maddpg", "icm"] if args.what == "floor" else ["maddpg"])
+    if args.what == "floor":
+        from igx_lite.floor import bench_floor, format_floor
+
+        print(format_floor(bench_floor(methods=tuple(dict.fromkeys(args.method)), threads=args.threads)))
+    elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":
         for method in args.method:
