@@ -151,7 +151,7 @@ def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: f
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="global_step"),
+        rrb.TimePanel(timeline="global_step", play_state="playing", loop_mode="all"),  # plays the episodes, looping
     )
 
 

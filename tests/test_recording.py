@@ -319,3 +319,21 @@ def test_bad_input_raises_one_clear_error_and_writes_nothing(what, args, kwargs,
     with pytest.raises(ValueError, match=message):
         write_episodes(tmp_path / "out" / "bad.rrd", *args, **kwargs)
     assert not (tmp_path / "out").exists()
+
+
+def test_episode_recordings_open_playing_their_episodes_in_a_loop(episodes, tmp_path):
+    """Not parked on the last frame: the time panel plays the episodes, looping over all of them."""
+    from rerun.blueprint.components import LoopMode, PlayState
+
+    scene, traces = episodes
+    path = write_episodes(tmp_path / "play.rrd", scene, traces)
+    reader = RrdReader(path)
+    (stored,) = reader.blueprints()
+    panel = {}
+    for chunk in reader.stream(store=stored):
+        if chunk.entity_path == "/time_panel":
+            batch = chunk.to_record_batch()
+            panel.update({name: batch.column(name).to_pylist() for name in batch.schema.names})
+    assert panel["TimePanelBlueprint:timeline"] == [["global_step"]]
+    assert panel["TimePanelBlueprint:play_state"] == [[PlayState.Playing.value]]
+    assert panel["TimePanelBlueprint:loop_mode"] == [[LoopMode.All.value]]
