@@ -63,7 +63,7 @@ def test_a_missing_results_file_names_the_command_that_writes_it(tmp_path):
 
 def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the_analysis(tmp_path):
     from igx_lite.experiment4 import ARMS, PRIMARY, SECONDARY
-    from igx_lite.report import exp4_conclusion, exp4_status
+    from igx_lite.report_exp4 import exp4_conclusion, exp4_status
     from igx_lite.statistics import analyse_exp4
 
     done, record, complete = exp4_status(tmp_path)  # nothing there yet

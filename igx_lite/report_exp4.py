@@ -1,0 +1,78 @@
+"""Experiment 4's results as notebook 07 shows them, read from ``data/exp4``: whether the sweep is complete,
+the per-seed figure and five lines computed from ``results.json``. Nothing is shown before all runs are in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from igx_lite.files import read_json
+from igx_lite.palette import method_color
+
+
+def exp4_status(data: str | Path) -> tuple[dict, dict | None, bool]:
+    """Finished runs per arm, the sweep's results.json (None before the sweep's end), and whether the
+    experiment is complete: every arm at all its seeds. Outcomes are shown only when it is."""
+    from igx_lite.experiment4 import ARMS, SEEDS
+
+    folder = Path(data) / "exp4"
+    done = {arm.label: sum((folder / arm.folder / f"seed_{s}" / "summary.json").exists() for s in range(SEEDS))
+            for arm in ARMS}
+    record = read_json(folder / "results.json", dict, "delete it and run `python -m igx_lite reproduce exp4`") \
+        if (folder / "results.json").exists() else None
+    complete = (record is not None and not record["smoke"] and record["seeds"] == SEEDS
+                and all(v == SEEDS for v in done.values()))
+    return done, record, complete
+
+
+def plot_exp4(record: dict):
+    """Per-seed dots with each arm's IQM and its bootstrap interval; evaluation curves with bootstrap bands."""
+    from igx_lite.statistics import curve_band
+
+    labels = list(record["measures"])
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4))
+    rng = np.random.default_rng(0)  # horizontal jitter only
+    for x, label in enumerate(labels):
+        values = [m["test_contacts"] for m in record["measures"][label]]
+        s = record["analysis"]["arms"][label]
+        axes[0].scatter(x + rng.uniform(-0.2, 0.2, len(values)), values, s=12, alpha=0.6, color=method_color(label))
+        axes[0].errorbar(x, s["iqm"], yerr=[[s["iqm"] - s["iqm_ci"][0]], [s["iqm_ci"][1] - s["iqm"]]], fmt="D",
+                         color="black", capsize=4)
+        curves = np.array([m["curve"] for m in record["measures"][label]])  # (seeds, evaluations)
+        episodes = record["measures"][label][0]["curve_episodes"]
+        mean, low, high = curve_band(curves)  # over seeds: the mean and a 95% bootstrap interval at each point
+        axes[1].plot(episodes, mean, color=method_color(label), lw=1.2, label=label)
+        axes[1].fill_between(episodes, low, high, color=method_color(label), alpha=0.15, lw=0)
+    axes[0].set_xticks(range(len(labels)), [lb.replace(" (", "\n(") for lb in labels], fontsize=8)
+    axes[0].set(title="catches per test episode: one dot per seed; IQM with 95% bootstrap CI", ylabel="catches per episode")
+    axes[1].set(title="evaluation during training: mean over seeds, 95% bootstrap band", xlabel="training episode",
+                ylabel="catches per evaluation episode")
+    axes[1].legend(fontsize=7)
+    for ax in axes:
+        ax.title.set_fontsize(9)
+    fig.suptitle(f"experiment 4, {record['seeds']} seeds per arm{' (smoke: meaningless numbers)' if record['smoke'] else ''}; "
+                 f"`{record['provenance']['command']}`; {record['provenance']['machine']['cpu']}", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def exp4_conclusion(record: dict) -> str:
+    """Five lines computed from the results: the question, the primary verdict, its size, the secondaries."""
+    a = record["analysis"]
+    p, arms = a["primary"], a["arms"]
+    shown = [f"{s['a']} vs {s['b']} on {s['measure']} ({s['difference']:+.2f}, Holm p = {s['p_holm']:.3f})"
+             for s in a["secondary"] if np.isfinite(s["p_holm"]) and s["p_holm"] < 0.05]
+    smoke = "SMOKE RUN (make test): tiny runs, the numbers mean nothing.\n" if record["smoke"] else ""
+    return smoke + "\n".join([
+        f"What we found ({record['seeds']} seeds per arm, {record['episodes']} episodes per run, a frozen prey):",
+        f"1. Primary, {p['a']} against {p['b']}: {arms[p['a']]['mean']:.2f} against {arms[p['b']]['mean']:.2f} "
+        f"catches per test episode, a difference of {p['difference']:+.2f} (Welch p = {p['p']:.4f}): {p['verdict']}.",
+        f"2. The smallest difference these seeds detect with 80% power: {p['detectable']:.2f} catches per episode.",
+        f"3. Probability that a seed of {p['a']} catches more than one of {p['b']}: {p['poi']:.2f} "
+        f"[{p['poi_ci'][0]:.2f}, {p['poi_ci'][1]:.2f}] (0.5: no difference).",
+        f"4. Secondary comparisons significant after Holm's correction: {'; '.join(shown) if shown else 'none'} "
+        f"(of {len(a['secondary'])}).",
+        "5. IQM of catches per test episode [95% bootstrap CI]: "
+        + "; ".join(f"{label} {s['iqm']:.2f} [{s['iqm_ci'][0]:.2f}, {s['iqm_ci'][1]:.2f}]" for label, s in arms.items()) + "."])
