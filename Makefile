@@ -23,10 +23,11 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
 
-# Re-execute every notebook in full mode (IGX_SMOKE unset) and store its outputs in place.
+# Re-execute every notebook in full mode (IGX_SMOKE unset; MPLBACKEND unset, so figures are drawn inline
+# and kept) and store its outputs in place.
 notebooks: $(STAMP)
 	cd notebooks && for nb in *.ipynb; do \
-		env -u IGX_SMOKE ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
+		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
 			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
 	done
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
 import sys
@@ -72,6 +73,18 @@ def reproduce_target(text: str) -> str:
     return text
 
 
+def add_executor_options(parser: argparse.ArgumentParser, prefix: str = "") -> None:
+    """--executor and --address: where the runs of a sweep train (igx_lite.cluster)."""
+    from igx_lite.cluster import EXECUTORS
+
+    parser.add_argument("--executor", choices=EXECUTORS, default="process",
+                        help=f"{prefix}process: a pool of --workers processes here (the default); ray: the CPUs of a Ray "
+                        "cluster, sharing no files with this machine (README, 'On a cluster')")
+    parser.add_argument("--address", default=None, metavar="auto|HOST:PORT|local",
+                        help=f"{prefix}with --executor ray: the cluster (auto, the default: the one `ray start --head` "
+                        "started here; HOST:PORT: its head; local: a cluster of --workers CPUs in this process)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m igx_lite",
@@ -94,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--threads", type=positive_int, default=1, help="train, floor: torch threads (default: 1)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
     bench.add_argument("--workers", type=workers_arg(), default=2, help="learn: parallel runs (default: 2)")
+    add_executor_options(bench, "learn: ")
     bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
     bench.add_argument("--view-radius", type=view_radius, default="0.5", help="learn: view radius, or none (default: %(default)s)")
     bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
@@ -151,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
     repro.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_executor_options(repro)
     repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
     repro.add_argument("--episodes", type=baseline_episodes_arg(), default=1000, help="baseline: random episodes per setting")
@@ -210,16 +225,30 @@ def bench_command(args: argparse.Namespace) -> int:
                 print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
                                                                       threads=args.threads)))
     else:
-        record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
-                                   workers=args.workers, view_radius=args.view_radius, method=args.method[0])
+        with sweep_executor(args) as executor:
+            record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
+                                       workers=args.workers, view_radius=args.view_radius, method=args.method[0],
+                                       executor=executor)
         print(bench.format_learn_result(record))
     return 0
 
 
+@contextlib.contextmanager
+def sweep_executor(args: argparse.Namespace):
+    """The executor --executor and --address name (None: the runner's own process pool), shut down after."""
+    from igx_lite.cluster import make_executor
+
+    executor = make_executor(args.executor, args.address, args.workers)
+    try:
+        yield executor
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)  # an interrupt: the cluster's runs of this sweep stop too
+
+
 def reproduce_command(args: argparse.Namespace) -> int:
-    from igx_lite.experiments import reproduce_baselines
     from igx_lite.files import check_output_folder
-    from igx_lite.reproduce import plan, reproduce
+    from igx_lite.reproduce import plan
 
     out = args.out or ("runs/smoke" if args.smoke else "data")
     what = set(args.what) or {"all"}
@@ -227,16 +256,27 @@ def reproduce_command(args: argparse.Namespace) -> int:
     exp4_seeds = args.seeds if "exp4" in what and args.seeds is not None else None  # None: experiment 4's own
     args.seeds = 5 if args.seeds is None else args.seeds
     check_output_folder(out)
-    if names:  # every check of the sweep before the baseline's minutes
+    if names:  # every check of the sweep before the cluster's seconds and the baseline's minutes
         plan(names, args.seeds, args.preset, out, args.smoke)
+    with sweep_executor(args) as executor:
+        reproduce_targets(args, out, what, names, exp4_seeds, executor)
+    return 0
+
+
+def reproduce_targets(args, out: str, what: set, names: list, exp4_seeds: int | None, executor) -> None:
+    """What ``reproduce WHAT...`` asked for, in order, every sweep on ``executor``."""
+    from igx_lite.experiments import reproduce_baselines
+    from igx_lite.reproduce import reproduce
+
     if "baseline" in what or "all" in what:
         reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
     if "pilot" in what:
         from igx_lite.pilot import reproduce_pilot
 
-        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke)
+        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke, executor=executor)
     if names:
-        reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke)
+        reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke,
+                  executor=executor)
     if "recording" in what or "all" in what:
         from igx_lite.reproduce import write_training_recording
 
@@ -245,8 +285,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         from igx_lite.experiment4 import SEEDS, reproduce_exp4
 
         seeds = 2 if args.smoke else exp4_seeds or SEEDS
-        reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke)
-    return 0
+        reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
 
 
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
@@ -257,6 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     """The command line; every error the kit foresees is one line on stderr: exit 2 for a bad option
     or file, 1 for a run that failed (a write, non-finite numbers, memory)."""
     from igx_lite.checkpoint import CheckpointError
+    from igx_lite.cluster import ClusterError
     from igx_lite.icm import NonFiniteError
 
     parser = build_parser()
@@ -265,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         return COMMANDS[args.command](args, parser)
     except (WriteError, NonFiniteError) as err:
         parser.exit(1, f"{parser.prog}: error: {err}\n")
-    except (ConfigError, FileError, CheckpointError) as err:
+    except (ConfigError, FileError, CheckpointError, ClusterError) as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     except MemoryError:
         parser.exit(1, f"{parser.prog}: error: out of memory; lower the options that size the run "

@@ -154,8 +154,9 @@ def format_train_result(r: dict) -> str:
 # -- learning ---------------------------------------------------------------------
 def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: str | Path = "data/maddpg_learning",
                 workers: int = 2, view_radius: float | str | None = 0.5, progress: bool = True,
-                method: str = "maddpg") -> dict:
-    """Train ``seeds`` runs per preset (resumable), then play them against random agents on the test seeds."""
+                method: str = "maddpg", executor=None) -> dict:
+    """Train ``seeds`` runs per preset (resumable; on ``executor``, else a local process pool), then play
+    them against random agents on the test seeds."""
     from igx_lite.evaluate import cross_play
     from igx_lite.files import atomic_write_json, provenance
     from igx_lite.maddpg import PRESETS
@@ -169,7 +170,7 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
                 out / p / f"seed_{s}", command=f"python -m igx_lite bench learn --method {method} --preset {p} --out {out}")
         for p in presets for s in range(seeds)
     ]
-    summaries = run_all(specs, workers=workers, progress=progress)
+    summaries = run_all(specs, workers=workers, executor=executor, progress=progress)
     results = {}
     for spec, summary in zip(specs, summaries):
         trainer = load_model(spec.out)

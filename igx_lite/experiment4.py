@@ -143,12 +143,14 @@ def run_measures(folder: Path) -> dict:
 
 
 def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
-                   progress: bool = True) -> dict:
-    """Run every run of experiment 4 that ``out/exp4`` lacks, then write its results (results.json/.md)."""
+                   progress: bool = True, executor=None) -> dict:
+    """Run every run of experiment 4 that ``out/exp4`` lacks (on ``executor``, else a local process pool of
+    ``workers``), then write its results (results.json/.md)."""
     from igx_lite.statistics import analyse_exp4
 
     out = Path(out)
     specs = exp4_specs(out, seeds, smoke)
+    workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
     left = estimate_seconds(specs, workers)
     todo = sum(not (s.out / SUMMARY).exists() for s in specs)
     print(f"experiment 4: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds), {todo} to train: "
@@ -157,7 +159,7 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     start = time.perf_counter()
     folder = out / "exp4"
     with folder_lock(folder, "reproduce exp4"):  # one sweep writes this folder at a time
-        run_all(specs, workers=workers, progress=progress)
+        run_all(specs, workers=workers, executor=executor, progress=progress)
         measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
         analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
         record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,

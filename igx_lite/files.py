@@ -127,8 +127,14 @@ def machine() -> str:
     return f"{cpu_model()}, {os.cpu_count()} cores"
 
 
+COMMIT_VARIABLE = "IGX_COMMIT"
+"""The commit of code that runs away from its checkout (a Ray worker): the driver sets it (igx_lite.cluster)."""
+
+
 def git_commit() -> str:
     """The commit the kit's code is at, with ``+dirty`` if it has uncommitted changes."""
+    if os.environ.get(COMMIT_VARIABLE):
+        return os.environ[COMMIT_VARIABLE]
     root = Path(__file__).resolve().parent.parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
@@ -147,7 +153,7 @@ def provenance(command: list[str] | str, **extra: Any) -> dict[str, Any]:
     info = {
         "command": command,
         "commit": git_commit(),
-        "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "system": platform.platform()},
+        "machine": {"host": platform.node(), "cpu": cpu_model(), "cores": os.cpu_count(), "system": platform.platform()},
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "numpy": numpy.__version__,

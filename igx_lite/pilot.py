@@ -57,11 +57,12 @@ def choose_eta(ratios: dict[float, list[float]], band=LIVE_RATIO_BAND) -> float 
     return min(usable, key=lambda eta: abs(math.log(usable[eta]) - middle))
 
 
-def reproduce_pilot(out: str | Path = "data", workers: int = 2, smoke: bool = False, progress: bool = True) -> dict:
+def reproduce_pilot(out: str | Path = "data", workers: int = 2, smoke: bool = False, progress: bool = True,
+                    executor=None) -> dict:
     """Train the pilot runs (finished ones are skipped), choose eta, write ``out/live_pilot/pilot.json``."""
     folder = Path(out) / "live_pilot"
     specs = pilot_specs(folder, smoke)
-    summaries = run_all(specs, workers=workers, progress=progress)
+    summaries = run_all(specs, workers=workers, executor=executor, progress=progress)
     ratios: dict[float, list] = {}
     for spec, s in zip(specs, summaries):
         ratios.setdefault(spec.config.icm.eta, []).append(predator_ratio(s))

@@ -3,9 +3,11 @@
 A run is a (config, folder) pair. Finished runs (``summary.json`` present) are
 skipped; unfinished ones (a checkpoint) resume where they stopped; the rest
 start. Runs go to a pool of worker processes (torch limited to one thread each:
-on 2 cores that was faster than threads). The executor is a parameter, so that
-runs can later be spread over machines. Workers end with the process that started
-them (:func:`die_with_parent`): a killed sweep leaves no process behind.
+on 2 cores that was faster than threads). The executor is a parameter: an executor
+whose workers do not share this disk (``shares_files = False``: a Ray cluster,
+:mod:`igx_lite.cluster`) gets each run packed as data and returns its files, which
+are written here. Pool workers end with the process that started them
+(:func:`die_with_parent`): a killed sweep leaves no process behind.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from igx_lite.cluster import pack, train_elsewhere, unpack
 from igx_lite.files import read_json
 from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
 from igx_lite.train_config import TrainConfig
@@ -91,10 +94,16 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
     if own:
         executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                        initializer=die_with_parent, initargs=(os.getpid(),))
+    elsewhere = not getattr(executor, "shares_files", True)  # its workers see none of this disk
     try:
-        futures = {executor.submit(_run_one, s): s for s in todo}
+        if elsewhere:
+            futures = {executor.submit(train_elsewhere, pack(s)): s for s in todo}
+        else:
+            futures = {executor.submit(_run_one, s): s for s in todo}
         for future in as_completed(futures):
-            future.result()  # a failed run stops the sweep with its error; finished runs stay
+            result = future.result()  # a failed run stops the sweep with its error; finished runs stay
+            if elsewhere:
+                unpack(futures[future], result)
             bar.update(1)
             left = sum(not f.done() for f in futures)
             bar.set_postfix(running=min(left, workers), waiting=max(left - workers, 0), refresh=False)

@@ -38,7 +38,7 @@ from igx_lite.icm import ICM, NonFiniteError
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
 # The run's configuration lives in its own module; its names are re-exported here, where notebooks look.
-from igx_lite.train_config import (CURIOUS, EVAL_SEED, EXPLORING, MAX_SEED, METHODS, PREY, ROOT,  # noqa: F401
+from igx_lite.train_config import (CURIOUS, EVAL_SEED, EXPLORING, MAX_SEED, METHODS, PREY, ROOT, input_path,  # noqa: F401
                                    TEST_ACTIONS, TEST_SEED, TrainConfig)
 
 CHECKED_STATS = ("critic_loss", "actor_loss", "critic_grad_norm", "actor_grad_norm")
@@ -60,7 +60,7 @@ class Trainer:
             rule = partial(evader_actions, n_predators=config.game.n_predators, n_landmarks=config.game.n_landmarks)
             self.learner.fixed = {i: rule for i in range(self.game.n_predators, A)}
         elif config.prey == "frozen":  # every prey plays a trained prey's greedy policy, frozen
-            self.learner.fixed = {i: FrozenPolicy(str(ROOT / config.prey_model), i) for i in range(self.game.n_predators, A)}
+            self.learner.fixed = {i: FrozenPolicy(str(input_path(config.prey_model)), i) for i in range(self.game.n_predators, A)}
         self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
                           if config.method in CURIOUS else None)
         self.explorer = (GoExplore(config.game, A, config.goexplore, seed=config.seed)

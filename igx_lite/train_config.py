@@ -8,6 +8,7 @@ test episode j with ``TEST_SEED + j`` (never seen in training or evaluation).
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -28,6 +29,21 @@ CURIOUS, EXPLORING = ("icm", "igx"), ("igx", "ge")
 TEST_ACTIONS = ("greedy", "sampled")
 PREY = ("learned", "evader", "frozen")
 ROOT = Path(__file__).resolve().parent.parent  # the repository: relative prey_model paths start here
+INPUTS_VARIABLE = "IGX_INPUTS"
+"""Where a run executed away from the repository (on a Ray worker, :mod:`igx_lite.cluster`) finds the
+files its config names: the driver ships them into this folder under their relative paths."""
+
+
+def input_root() -> Path:
+    """Where the relative paths a config names start: ``$IGX_INPUTS`` where that is set, else the repository."""
+    return Path(os.environ.get(INPUTS_VARIABLE) or ROOT)
+
+
+def input_path(name: str) -> Path:
+    """The file a config names (``prey_model``), absolute or relative to :func:`input_root`."""
+    return input_root() / name  # an absolute name replaces the root
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """One training run. Defaults: the paper's experiment 1 protocol."""
@@ -98,9 +114,9 @@ class TrainConfig:
         if (self.prey == "frozen") != (self.prey_model is not None):
             raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed with prey = {self.prey!r}: "
                               "give a model.pt exactly when prey = 'frozen'")
-        if self.prey_model is not None and not (ROOT / self.prey_model).is_file():
+        if self.prey_model is not None and not input_path(self.prey_model).is_file():
             raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed: no such file (relative paths "
-                              f"start at {ROOT})")
+                              f"start at {input_root()})")
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         if self.checkpoint_every % self.eval_every:
@@ -112,6 +128,10 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def input_files(self) -> list[str]:
+        """The files the run reads besides its own folder, as the config names them (the frozen prey's model)."""
+        return [self.prey_model] if self.prey_model is not None else []
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:

@@ -6,12 +6,14 @@ green and the first predator's red, in the amounts that the default layout's vie
 loads but shows no recording, or shows it without the kit's views, holds none of them.
 
 Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
-the test is skipped and says so.
+the test is skipped and says so, except where ``IGX_REQUIRE_BROWSER=1`` (``.ci/run`` sets it): there a
+missing browser fails the test, so that a passing CI run means the viewer was seen.
 """
 
 import base64
 import io
 import json
+import os
 import shutil
 import subprocess
 import time
@@ -27,6 +29,7 @@ from igx_lite.viewer import free_port, serve_web
 
 RECORDING = repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
+REQUIRED = os.environ.get("IGX_REQUIRE_BROWSER") == "1"
 SECONDS = 240
 """How long the recording may take to stream in and render (about 20-60 s on 2 idle cores)."""
 TOLERANCE = 0.06
@@ -84,8 +87,9 @@ class Browser:
         self.process.wait(timeout=10)
 
 
-@pytest.mark.skipif(BROWSER is None, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
+    assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
     assert RECORDING.is_file(), f"{RECORDING} is missing: python -m igx_lite reproduce recording"
     with serve_web(RECORDING) as url:
         browser = Browser(tmp_path / "profile")

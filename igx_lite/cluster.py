@@ -1,0 +1,187 @@
+"""Sweeps on a Ray cluster: ``--executor ray --address auto|HOST:PORT|local``.
+
+The runner (:func:`igx_lite.runner.run_all`) hands runs to any ``concurrent.futures.Executor``. The
+local process pool shares this machine's disk with its workers: a worker trains straight into the
+run's folder. A cluster's machines share nothing but the network, so a run goes out as data and
+comes back as data:
+
+1. The driver (the machine that runs ``reproduce``) packs a run: its config, the files of its folder
+   that let it resume (a checkpoint left by an earlier stop) and the files its config reads (the
+   frozen prey's ``model.pt``): :func:`pack`.
+2. A Ray worker unpacks it into a temporary folder of its own, trains it there exactly as
+   :func:`igx_lite.runs.train_run` always does, and returns the folder's files as bytes:
+   :func:`train_elsewhere`. Its summary's provenance names the worker's machine (``host``).
+3. The driver writes them into the run's folder under the folder's lock, each file atomically and
+   ``summary.json`` last, exactly where a local run would have left them: :func:`unpack`.
+
+Runs are deterministic, so a run Ray retries after its worker died (``RETRIES``) gives the same files,
+and a sweep stopped on the cluster goes on where it stopped: finished runs are on the driver's disk; the
+runs in flight start again (from the driver's checkpoint where it has one).
+
+The kit's code reaches the workers through Ray itself (the ``igx_lite`` package is shipped as a
+runtime-environment module), so a worker needs only the pinned environment (``environment.txt``),
+not a copy of the repository.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import platform
+import shutil
+import socket
+import tempfile
+from concurrent.futures import Executor, Future
+from pathlib import Path
+
+from igx_lite.files import COMMIT_VARIABLE, atomic_write_bytes, git_commit, remove_temporaries
+from igx_lite.locks import folder_lock
+from igx_lite.train_config import INPUTS_VARIABLE, input_path
+
+RETRIES = 3
+"""How often Ray starts a run again whose worker process or machine died under it."""
+KEPT_OUT = ("checkpoint.pt", ".lock")
+"""Files of a finished run's folder that do not travel back: no resume is left to do, no lock to hold."""
+EXECUTORS = ("process", "ray")
+"""``--executor`` choices: a pool of processes on this machine (the default), or a Ray cluster."""
+
+
+class ClusterError(RuntimeError):
+    """Ray could not be reached or started: the message says what to do."""
+
+
+def read_folder(folder: Path, skip: tuple[str, ...] = ()) -> dict[str, bytes]:
+    """Every plain file directly in ``folder`` (none if it does not exist), name -> bytes, but ``skip``."""
+    if not folder.is_dir():
+        return {}
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())
+            if p.is_file() and p.name not in skip and not p.name.startswith(".")}
+
+
+def pack(spec) -> dict:
+    """What a worker needs to train ``spec`` (a :class:`igx_lite.runner.RunSpec`) away from this disk."""
+    inputs = {}
+    for name in spec.config.input_files():
+        if Path(name).is_absolute():
+            raise ClusterError(f"{name} is an absolute path: a run on a cluster reads the files its config "
+                               "names relative to the repository (they are shipped to the worker)")
+        inputs[name] = input_path(name).read_bytes()
+    return {"config": spec.config, "command": spec.command, "folder": read_folder(spec.out, skip=(".lock",)),
+            "inputs": inputs}
+
+
+def train_elsewhere(job: dict) -> dict:
+    """On a worker: train the packed run in a temporary folder; its files (name -> bytes) and the machine."""
+    from igx_lite.runs import CHECKPOINT, train_run
+
+    root = Path(tempfile.mkdtemp(prefix="igx_run_"))
+    previous = os.environ.get(INPUTS_VARIABLE)
+    try:
+        for name, data in job["inputs"].items():
+            (root / "inputs" / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / "inputs" / name).write_bytes(data)
+        out = root / "run"
+        out.mkdir()
+        for name, data in job["folder"].items():
+            (out / name).write_bytes(data)
+        os.environ[INPUTS_VARIABLE] = str(root / "inputs")
+        train_run(job["config"], out, resume=(out / CHECKPOINT).exists(), progress=False, command=job["command"])
+        return {"files": read_folder(out, skip=KEPT_OUT), "host": platform.node()}
+    finally:
+        if previous is None:
+            os.environ.pop(INPUTS_VARIABLE, None)
+        else:
+            os.environ[INPUTS_VARIABLE] = previous
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def unpack(spec, result: dict) -> None:
+    """On the driver: write a run that came back into its folder, as a local run would have left it."""
+    from igx_lite.runs import CHECKPOINT, SUMMARY
+
+    files = result["files"]
+    if SUMMARY not in files:
+        raise ClusterError(f"the run for {spec.out} came back from {result.get('host')} without its {SUMMARY}")
+    with folder_lock(spec.out, "run"):
+        remove_temporaries(spec.out)
+        for name in sorted(files, key=lambda n: n == SUMMARY):  # summary.json last: it marks the run finished
+            atomic_write_bytes(spec.out / name, files[name])
+        (spec.out / CHECKPOINT).unlink(missing_ok=True)
+
+
+def check_reachable(address: str, seconds: float = 5.0) -> None:
+    """Refuse at once a HOST:PORT nothing listens on (Ray itself would retry for minutes)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto", or an address form Ray reads itself (ray://...)
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=seconds).close()
+    except OSError as err:
+        raise ConnectionError(f"nothing answers at {address}: {err.strerror or err}") from None
+
+
+def _call(fn, *args, **kwargs):
+    """The one Ray task: call ``fn`` on a worker (Ray names the worker process ``ray::_call`` meanwhile)."""
+    return fn(*args, **kwargs)
+
+
+class RayExecutor(Executor):
+    """A ``concurrent.futures.Executor`` whose calls run as Ray tasks, one CPU each.
+
+    ``address``: ``"auto"`` (the cluster ``ray start --head`` started on this machine), ``"HOST:PORT"``
+    (a cluster's head), or ``"local"`` (a cluster of ``workers`` CPUs started in this process, ended
+    with it). The executor shares no files with its workers (``shares_files``): the runner packs runs.
+    """
+
+    shares_files = False
+
+    def __init__(self, address: str = "auto", workers: int | None = None, retries: int = RETRIES) -> None:
+        import ray
+
+        self._ray = ray
+        self._own = not ray.is_initialized()
+        if self._own:
+            package = str(Path(__file__).resolve().parent)
+            options = dict(runtime_env={"py_modules": [package], "env_vars": {COMMIT_VARIABLE: git_commit()}},
+                           include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+            try:
+                if address == "local":
+                    ray.init(num_cpus=workers, **options)
+                else:
+                    check_reachable(address)
+                    ray.init(address=address, **options)
+            except (ConnectionError, ValueError, RuntimeError) as err:
+                raise ClusterError(f"no Ray cluster at --address {address} ({type(err).__name__}: {err}). Start one "
+                                   "with `ray start --head` (then --address auto), name its head as HOST:PORT, or "
+                                   "pass --address local to start one in this process") from None
+        self._task = ray.remote(num_cpus=1, max_retries=retries)(_call)
+        self._refs: list = []
+
+    @property
+    def cpus(self) -> int:
+        """The CPUs of the cluster: how many runs go at once."""
+        return int(self._ray.cluster_resources().get("CPU", 0))
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        ref = self._task.remote(fn, *args, **kwargs)
+        self._refs.append(ref)
+        return ref.future()
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        if cancel_futures:
+            for ref in self._refs:
+                self._ray.cancel(ref, force=True)
+        self._refs.clear()
+        if self._own and self._ray.is_initialized():
+            self._ray.shutdown()
+
+
+def make_executor(name: str, address: str | None, workers: int) -> Executor | None:
+    """The executor ``--executor NAME --address ADDRESS`` asks for; ``None`` for the runner's own process pool."""
+    if name not in EXECUTORS:
+        raise ClusterError(f"--executor {name!r} is not allowed: expected one of {', '.join(EXECUTORS)}")
+    if name == "process":
+        if address is not None:
+            raise ClusterError("--address names a Ray cluster: it needs --executor ray")
+        return None
+    return RayExecutor(address or "auto", workers=workers)
