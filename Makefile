@@ -24,12 +24,13 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
 
 # Re-execute every notebook in full mode (IGX_SMOKE unset; MPLBACKEND unset, so figures are drawn inline
-# and kept) and store its outputs in place.
+# and kept) and store its outputs in place; then the README's experiment-4 block from data/exp4.
 notebooks: $(STAMP)
 	cd notebooks && for nb in *.ipynb; do \
 		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
 			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
 	done
+	$(BIN)/python -c "from igx_lite.report_exp4 import write_readme_block; write_readme_block('README.md', 'data')"
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks/

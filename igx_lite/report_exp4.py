@@ -76,3 +76,36 @@ def exp4_conclusion(record: dict) -> str:
         f"(of {len(a['secondary'])}).",
         "5. IQM of catches per test episode [95% bootstrap CI]: "
         + "; ".join(f"{label} {s['iqm']:.2f} [{s['iqm_ci'][0]:.2f}, {s['iqm_ci'][1]:.2f}]" for label, s in arms.items()) + "."])
+
+
+README_START = "<!-- exp4 state: written by igx_lite.report_exp4.readme_block from data/exp4 -->"
+README_END = "<!-- /exp4 state -->"
+
+
+def readme_block(data: str | Path) -> str:
+    """The README's experiment-4 block (between README_START and README_END): the five lines and where
+    they come from once the experiment is complete, else the count of finished runs."""
+    done, record, complete = exp4_status(data)
+    if not complete:
+        return (f"**Status.** {sum(done.values())} runs of experiment 4 finished ("
+                + ", ".join(f"{k} {v}" for k, v in done.items())
+                + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp4` continues the sweep.")
+    prov = record["provenance"]
+    seconds = [m["train_seconds"] for runs in record["measures"].values() for m in runs]
+    return (f"Computed by `igx_lite.report_exp4.exp4_conclusion` from `data/exp4/results.json` (`{prov['command']}`, "
+            f"commit {prov['commit'][:7]}, {prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}; "
+            f"{len(seconds)} runs, {sum(seconds) / 3600:.1f} hours of training on one core each, "
+            f"{min(seconds):.0f}-{max(seconds):.0f} s per run):\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
+            "The full tables: `data/exp4/results.md`; every seed and the curves: notebook 07.")
+
+
+def write_readme_block(readme: str | Path, data: str | Path) -> str:
+    """Rewrite the README's experiment-4 block from ``data`` (``make readme``); returns the block."""
+    readme = Path(readme)
+    text = readme.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{readme} has no experiment-4 block ({README_START} ... {README_END})")
+    head, rest = text.split(README_START, 1)
+    block = readme_block(data)
+    readme.write_text(f"{head}{README_START}\n{block}\n{README_END}{rest.split(README_END, 1)[1]}")
+    return block

@@ -5,13 +5,15 @@ offline, and huge), each file under 2 MB.
 """
 
 import json
+import re
 from pathlib import Path
 
 import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
-DRAWS = ("plt.subplots(", "plt.figure(", "= plot_", "fig = ")
-"""A code cell whose source holds one of these draws a figure, and its committed outputs hold it."""
+DRAWS = re.compile(r"plt\.subplots\(|plt\.figure\(|=\s*plot_\w+\(|\bfig\b[^=\n]*=[^=]")
+"""A code cell whose source matches draws a figure (``fig, ax = plt.subplots()``, ``fig = plot_exp4(...)``),
+and its committed outputs hold it."""
 WIDGETS = ("application/vnd.jupyter.widget-view+json", "application/vnd.jupyter.widget-state+json")
 
 
@@ -27,7 +29,7 @@ def test_a_committed_notebook_holds_its_figures_and_no_viewer_output(path):
         source = "".join(cell["source"])
         kinds = {kind for output in cell.get("outputs", []) for kind in output.get("data", {})}
         assert not kinds & set(WIDGETS), f"{path.name}: a cell holds viewer or widget output:\n{source[:200]}"
-        if any(d in source for d in DRAWS) and "nbval-skip" not in cell["metadata"].get("tags", []):
+        if DRAWS.search(source) and "nbval-skip" not in cell["metadata"].get("tags", []):
             assert "image/png" in kinds, (f"{path.name}: a cell that draws a figure holds none (executed with "
                                           f"a non-inline matplotlib backend? run `make notebooks`):\n{source[:300]}")
     assert all(c.get("execution_count") for c in cells if "".join(c["source"]).strip()), f"{path.name}: not run in full"

@@ -80,3 +80,18 @@ def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the
     assert "ICM (live) vs MADDPG" not in lines[4] and "SMOKE" not in text
     smoke = exp4_conclusion({"seeds": 12, "episodes": 2000, "smoke": True, "analysis": analysis})
     assert smoke.startswith("SMOKE RUN")
+
+
+def test_the_readmes_experiment_4_block_is_what_the_committed_data_give(tmp_path):
+    from igx_lite.report_exp4 import README_END, README_START, readme_block, write_readme_block
+
+    text = (repository_root() / "README.md").read_text()
+    block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
+    assert block == readme_block(DATA), "the README's experiment-4 block is stale: run `make notebooks`"
+    copy = tmp_path / "README.md"
+    copy.write_text("# title\n" + README_START + "\nold\n" + README_END + "\ntail\n")
+    write_readme_block(copy, DATA)
+    assert copy.read_text() == f"# title\n{README_START}\n{readme_block(DATA)}\n{README_END}\ntail\n"
+    (tmp_path / "other.md").write_text("no block here\n")
+    with pytest.raises(ValueError, match="no experiment-4 block"):
+        write_readme_block(tmp_path / "other.md", DATA)
