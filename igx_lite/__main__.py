@@ -169,7 +169,28 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
     repro.add_argument("--episodes", type=baseline_episodes_arg(), default=1000, help="baseline: random episodes per setting")
+
+    recheck = commands.add_parser(
+        "recheck",
+        help="retrain finished runs from their summaries and compare with what their folders hold",
+        description="Retrain every finished run named (its config comes from its summary.json) into a scratch "
+        "folder and compare: metrics but wall time, test results, exploration summary and step counts, and "
+        "model.pt where kept. Exit 1 if any run differs.",
+    )
+    recheck.add_argument("runs", nargs="+", metavar="RUN_FOLDER", help="folders holding finished runs (summary.json)")
+    recheck.add_argument("--out", default=None, help="scratch folder for the retrained runs (default: a new temporary folder)")
+    recheck.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_executor_options(recheck)
     return parser
+
+
+def recheck_command(args: argparse.Namespace) -> int:
+    from igx_lite.recheck import format_recheck, recheck, reproduced
+
+    with sweep_executor(args) as executor:
+        results = recheck(args.runs, scratch=args.out, workers=args.workers, executor=executor)
+    print(format_recheck(results))
+    return 0 if all(reproduced(r) for r in results) else 1
 
 
 def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -289,7 +310,8 @@ def reproduce_targets(args, out: str, what: set, names: list, exp4_seeds: int | 
 
 
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
-            "reproduce": lambda args, parser: reproduce_command(args)}
+            "reproduce": lambda args, parser: reproduce_command(args),
+            "recheck": lambda args, parser: recheck_command(args)}
 
 
 def main(argv: list[str] | None = None) -> int:

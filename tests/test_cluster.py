@@ -8,6 +8,7 @@ killed mid-sweep (the next call goes on where it stopped).
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -79,6 +80,7 @@ def cluster():
             head.wait(timeout=60)
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
+        shutil.rmtree(temp, ignore_errors=True)  # the cluster's logs and sockets
 
 
 def sweep(address: str, out: Path) -> subprocess.Popen:
