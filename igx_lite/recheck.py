@@ -46,6 +46,8 @@ def compare_runs(committed: Path, retrained: Path) -> dict:
         "run": str(committed),
         "trained_at": a["provenance"]["commit"],
         "retrained_at": b["provenance"]["commit"],
+        "retrained_on": f"{b['provenance']['machine']['cpu']}, {b['provenance']['machine']['cores']} cores, "
+                        f"{b['provenance']['date'][:10]}",
         "metrics": rows[0] == rows[1],
         "summary": all(a.get(k) == b.get(k) for k in SAME_KEYS),
         "model": same_values(*(torch.load(f / MODEL, weights_only=True) for f in (committed, retrained))) if kept else None,
@@ -75,11 +77,13 @@ def recheck(folders: list[str | Path], scratch: str | Path | None = None, worker
 def format_recheck(results: list[dict]) -> str:
     """One line per run: where it was trained, and whether each part came out the same."""
     word = {True: "same", False: "DIFFERENT", None: "not kept"}
-    lines = [f"{'run':40s} {'trained at':12s} {'metrics':9s} {'results':9s} {'model.pt':9s}"]
+    lines = [f"{'run':40s} {'trained at':14s} {'metrics':9s} {'results':9s} {'model.pt':9s}"]
     for r in results:
-        lines.append(f"{r['run']:40s} {r['trained_at'][:7] + ('+dirty' if r['trained_at'].endswith('+dirty') else ''):12s} "
-                     f"{word[r['metrics']]:9s} {word[r['summary']]:9s} {word[r['model']]:9s}")
+        lines.append(f"{r['run']:40s} {r['trained_at'][:7] + ('+dirty' if r['trained_at'].endswith('+dirty') else ''):14s} "
+                     f"{word[r['metrics']]:9s} {word[r['summary']]:9s} {word[r['model']]:9s}".rstrip())
     bad = sum(not reproduced(r) for r in results)
     commits = sorted({r["retrained_at"] for r in results})
-    lines.append(f"{len(results) - bad} of {len(results)} runs reproduced exactly, retrained at {', '.join(commits)}")
+    machines = sorted({r["retrained_on"] for r in results})
+    lines.append(f"{len(results) - bad} of {len(results)} runs reproduced exactly, retrained at {', '.join(commits)} "
+                 f"on {'; '.join(machines)}")
     return "\n".join(lines)
