@@ -79,8 +79,9 @@ SECONDARY = (
     ("I-Go-Explore (live)", "MADDPG", "first_reliable_catch"),
 )
 """The secondary comparisons (Welch, Holm-corrected together): (arm a, arm b, measure)."""
-SECONDS_PER_RUN = {"maddpg": 95, "icm": 120, "ge": 130, "igx": 150}
-"""Rough single-core seconds per run of EPISODES episodes (Intel Xeon), for the up-front estimate."""
+SECONDS_PER_RUN = {"maddpg": 155, "icm": 210, "ge": 180, "igx": 240}
+"""Seconds per run of EPISODES episodes, for the up-front estimate: the medians of the committed runs'
+train_seconds (data/exp4; Intel Xeon, two runs at a time on 2 cores, often beside other work)."""
 
 
 def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
