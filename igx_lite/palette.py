@@ -25,7 +25,7 @@ METHOD_COLORS = {
     "maddpg": (0.45, 0.45, 0.45),  # grey: the baseline
     "icm": (0.12, 0.47, 0.71),  # blue
     "igx": (1.0, 0.5, 0.05),  # orange
-    "ge": (0.6, 0.35, 0.2),  # brown: Go-Explore without curiosity
+    "ge": (0.5, 0.55, 0.1),  # olive: Go-Explore without curiosity (apart from I-Go-Explore's darker "paper" shade)
 }
 """One colour per method (``TrainConfig.method``)."""
 METHOD_NAMES = {"maddpg": "MADDPG", "icm": "ICM", "igx": "I-Go-Explore", "ge": "Go-Explore"}
