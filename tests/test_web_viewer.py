@@ -2,7 +2,7 @@
 
 The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the check reads pixels: once
 the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the prey's
-green and the first predator's red, in the amounts that the default layout's views draw them. A page that
+green and the predators' colours, in the amounts that the default layout's views draw them. A page that
 loads but shows no recording, or shows it without the kit's views, holds none of them.
 
 Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
@@ -34,13 +34,15 @@ SECONDS = 240
 """How long the recording may take to stream in and render (about 20-60 s on 2 idle cores)."""
 TOLERANCE = 0.06
 """How far (per RGB channel, in [0, 1]) a pixel may be from a colour and still count as it."""
-ENOUGH = {"detached cells (orange)": (DETACHED_COLOR, 300), "prey (green)": (PREY_COLORS[0], 30),
-          "predator 0 (red)": (PREDATOR_COLORS[0], 30)}
-"""Colour -> the fewest pixels of it that show the view is drawn (a detached cell is about 5 x 5 pixels)."""
+ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 30),
+          "predators (their colours)": (PREDATOR_COLORS, 30)}
+"""What -> (its colours, the fewest pixels of them that show the view is drawn; a detached cell is about
+5 x 5 pixels). The predators count together: which of them is inside the arena's views depends on the frame
+the viewer shows (it ends on the last one, where predator 0 is outside them)."""
 
 
-def pixels_of(image: np.ndarray, color) -> int:
-    return int(np.all(np.abs(image[..., :3] - np.asarray(color)) < TOLERANCE, axis=-1).sum())
+def pixels_of(image: np.ndarray, colors) -> int:
+    return sum(int(np.all(np.abs(image[..., :3] - np.asarray(c)) < TOLERANCE, axis=-1).sum()) for c in colors)
 
 
 class Browser:
@@ -99,7 +101,7 @@ def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
             while time.monotonic() < deadline:
                 time.sleep(5)
                 image = browser.screenshot()
-                counts = {what: pixels_of(image, color) for what, (color, _) in ENOUGH.items()}
+                counts = {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()}
                 if all(counts[what] >= n for what, (_, n) in ENOUGH.items()):
                     break
             else:
