@@ -4,20 +4,17 @@
 baseline, and gives the tables, the per-seed figure and the verdicts. A notebook makes one and reads
 from it; what differs between experiments is only what the notebook asks of it.
 
-The verdict rule (notebook 04, section 6): a difference between two columns counts as *shown* when
-their 95% t-intervals over seeds do not overlap; Welch's t-test (``scipy.stats.ttest_ind``) and a
-seed-by-seed count are printed beside it.
+Its verdicts (is a column above another, above random play, near the paper?) are the methods it
+inherits from :class:`igx_lite.verdicts.Verdicts`.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from scipy import stats
 
 from igx_lite.experiments import EXPERIMENTS, TEST_EPISODES, group_config
 from igx_lite.files import read_json
@@ -25,26 +22,15 @@ from igx_lite.palette import method_color
 from igx_lite.reproduce import ci95, group_results, load_results
 from igx_lite.runner import RunSpec
 from igx_lite.runs import RunFolderError, load_model
+from igx_lite.verdicts import Verdicts
 
 PAPER_SECONDS = {  # seconds per run the paper reports (Intel Core i5-8265, 8 GB): experiment 1's runs
     "exp1": {"ICM": 18005, "I-Go-Explore": 15805},
     "exp2": {"ICM (long)": 18005, "I-Go-Explore (long)": 15805},  # the short ones: "little difference"
     "exp3": {"ICM": 18005, "I-Go-Explore (50 steps)": 15805},  # none for 10 steps
 }
-WORDS = {1: "HIGHER", -1: "LOWER", 0: "NOT DISTINGUISHABLE"}
-AGAINST_RANDOM = {1: "better than random", -1: "worse than random", 0: "not distinguishable from random"}
 ROLES = (("prey", 0, "prey"), ("predator", 1, "predator_each"))
 """(role, index in the paper's (prey, predator) pair, key of the random-play baseline)."""
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """sign: +1 / -1 when the intervals lie apart (a above / below b), 0 when they overlap;
-    lean: Welch's direction where p < 0.05, else 0; p: Welch's p-value."""
-
-    sign: int
-    lean: int
-    p: float
 
 
 def interval(values, digits: int = 2) -> str:
@@ -64,36 +50,7 @@ def provenance_of(summaries: list[dict]) -> dict:
             "dates": f"{min(p['date'] for p in provs)} .. {max(p['date'] for p in provs)}"}
 
 
-def judge(v: Verdict, expected: int) -> str:
-    """What a verdict says of a claim that a's mean is above (expected = +1) or below (-1) b's."""
-    if v.sign:
-        return "SUPPORTED (difference shown)" if v.sign == expected else "CONTRADICTED (opposite difference shown)"
-    text = "NOT SHOWN (intervals overlap)"
-    if v.lean:
-        text += f"; Welch's test alone (p = {v.p:.3f}) points {'the claimed' if v.lean == expected else 'the opposite'} way"
-    return text
-
-
-def compare_values(a_label, va, seeds_a, b_label, vb, seeds_b, what: str) -> Verdict:
-    """Column a against column b on one measure; prints the evidence (means, intervals, Welch, seed by seed)."""
-    va, vb = np.asarray(va, float), np.asarray(vb, float)
-    (ma, ha), (mb, hb) = ci95(va), ci95(vb)
-    p = stats.ttest_ind(va, vb, equal_var=False).pvalue
-    by_seed = dict(zip(seeds_b, vb))
-    pairs = [(x, by_seed[s]) for s, x in zip(seeds_a, va) if s in by_seed]
-    sign = 1 if ma - ha > mb + hb else -1 if ma + ha < mb - hb else 0
-    if sign:
-        word = f"{WORDS[sign]} (intervals apart"
-    elif p < 0.05:  # the strict rule says no; say that the t-test alone would say yes
-        word = f"{WORDS[0]} (intervals overlap, though Welch's test alone says {'higher' if ma > mb else 'lower'}"
-    else:
-        word = f"{WORDS[0]} (intervals overlap"
-    print(f"   {what:9s} {a_label} {ma:8.2f} +/- {ha:6.2f} vs {b_label} {mb:8.2f} +/- {hb:6.2f}: {word}; "
-          f"Welch p = {p:.3f}; {a_label} higher in {sum(x > y for x, y in pairs)} of {len(pairs)} seeds)")
-    return Verdict(sign, int(np.sign(ma - mb)) if p < 0.05 else 0, float(p))
-
-
-class Report:
+class Report(Verdicts):
     """The results of experiment ``name`` in ``data`` (default regime), ready to show."""
 
     def __init__(self, name: str, data: str | Path, regime: str = "default") -> None:
@@ -364,118 +321,3 @@ class Report:
                          if path.exists() else
                          f"{label:24s} {where} not yet produced: `python -m igx_lite reproduce {self.name}`")
         return "\n".join(lines)
-
-    # -- verdicts --------------------------------------------------------------------------------
-    def compare(self, a_label: str, b_label: str, role: str, key: str = "test") -> Verdict:
-        """Column a against column b, for the prey or the predators; with the paper's direction when it has both."""
-        a, b = self.groups[self.exp.columns[a_label]], self.groups[self.exp.columns[b_label]]
-        verdict = compare_values(a_label, a[f"{key}_{role}"], a["seeds"], b_label, b[f"{key}_{role}"], b["seeds"], role)
-        pa, pb = self.exp.paper[a_label], self.exp.paper[b_label]
-        if pa and pb:
-            k = 0 if role == "prey" else 1
-            ours = np.mean(a[f"{key}_{role}"]) - np.mean(b[f"{key}_{role}"])
-            print(f"   {'':9s} paper: {pa[k]:.2f} vs {pb[k]:.2f}; our means point the "
-                  f"{'same' if np.sign(pa[k] - pb[k]) == np.sign(ours) else 'opposite'} way, and the difference is "
-                  f"{'shown' if verdict.sign else 'not shown'}")
-        return verdict
-
-    def against_random(self, label: str, role: str, key: str = "test") -> int:
-        """+1 if our interval lies above random play's, -1 below, 0 if they overlap."""
-        group = self.exp.columns[label]
-        m, h = ci95(self.groups[group][f"{key}_{role}"])
-        r = self.random_play(group)["prey" if role == "prey" else "predator_each"]
-        sign = 1 if m - h > r["ci95"][1] else -1 if m + h < r["ci95"][0] else 0
-        print(f"   {label:24s} {role:9s} ours {m:8.2f} +/- {h:6.2f}, random play {r['mean']:8.2f}: {AGAINST_RANDOM[sign]}")
-        return sign
-
-    def against_paper(self, label: str, role: str, key: str = "test") -> str | None:
-        """Where the paper's single run falls: inside our 95% interval, inside the range of our seeds, or outside."""
-        if self.exp.paper[label] is None:
-            return None
-        v = self.exp.paper[label][0 if role == "prey" else 1]
-        values = self.groups[self.exp.columns[label]][f"{key}_{role}"]
-        m, h = ci95(values)
-        where = ("inside our interval" if m - h <= v <= m + h else
-                 "outside our interval, inside the range of our seeds" if min(values) <= v <= max(values) else
-                 "outside the range of our seeds")
-        print(f"   {label:24s} {role:9s} paper {v:8.2f}; ours {m:8.2f} +/- {h:6.2f}, seeds {min(values):.2f} .. "
-              f"{max(values):.2f}: {where}")
-        return where
-
-    def cross_verdicts(self) -> dict:
-        """Cross-play against random play on the same seeds: trained predators' catches, the trained prey's penalty."""
-        verdicts = {}
-        for label, group in self.exp.columns.items():
-            r = self.cross[group][0]["random_vs_random"]
-            for role, name, key, better in (("predator", "trained_predators_vs_random_prey", "contacts_per_episode", 1),
-                                            ("prey", "random_predators_vs_trained_prey", "prey_boundary_penalty", -1)):
-                m, h = ci95(self.pairing(group, name, key))
-                sign = 1 if m - h > r[key] else -1 if m + h < r[key] else 0
-                verdicts[(label, role)] = sign * better  # +1: better than random play at it
-                what = ("contacts, trained predators vs random prey" if role == "predator"
-                        else "penalty, trained prey among random predators")
-                print(f"   {label:24s} {what:45s} {m:8.2f} +/- {h:6.2f} vs random {r[key]:7.2f}: "
-                      f"{AGAINST_RANDOM[sign * better]}")
-        return verdicts
-
-    def seconds(self, a_label: str, b_label: str) -> Verdict:
-        a, b = self.groups[self.exp.columns[a_label]], self.groups[self.exp.columns[b_label]]
-        verdict = compare_values(a_label, a["train_seconds"], a["seeds"], b_label, b["train_seconds"], b["seeds"], "seconds")
-        ps = self.paper_seconds
-        print(f"   {'':9s} ratio of means {np.mean(a['train_seconds']) / np.mean(b['train_seconds']):.2f}"
-              + (f"; paper {ps[a_label] / ps[b_label]:.2f}" if a_label in ps and b_label in ps else ""))
-        return verdict
-
-    def summary_lines(self, v_random: dict, v_cross: dict, v_paper: dict) -> list[str]:
-        """The lines every experiment's verdict list ends with: random play, cross-play, the paper's numbers."""
-        lines = []
-        for word, s in (("better than", 1), ("worse than", -1), ("not distinguishable from", 0)):
-            names = [f"{label} {role}" for (label, role), v in v_random.items() if v == s]
-            lines.append(f"- {word} random play: {', '.join(names) if names else 'none'}")
-        for word, s in (("better than", 1), ("worse than", -1)):
-            names = [f"{label} {role}" for (label, role), v in v_cross.items() if v == s]
-            lines.append(f"- cross-play, {word} random play at the same role: {', '.join(names) if names else 'none'}")
-        inside = [f"{label} {role}" for (label, role), v in v_paper.items() if v == "inside our interval"]
-        total = sum(v is not None for v in v_paper.values())
-        lines.append(f"- the paper's numbers inside our 95% intervals: {', '.join(inside) if inside else 'none'} (of {total})")
-        return lines
-
-    def smallest_detectable(self, a_label: str, b_label: str, role: str = "prey") -> float:
-        """The smallest difference of means this experiment's seeds detect with 80% power (Welch, alpha 0.05)."""
-        from igx_lite.statistics import smallest_detectable_difference
-
-        a, b = self.groups[self.exp.columns[a_label]], self.groups[self.exp.columns[b_label]]
-        va, vb = np.asarray(a[f"test_{role}"], float), np.asarray(b[f"test_{role}"], float)
-        sd = float(np.sqrt((va.var(ddof=1) + vb.var(ddof=1)) / 2))
-        return smallest_detectable_difference(sd, len(va), len(vb))
-
-
-
-
-
-def rerun_experiment(name: str, root: Path, smoke: bool, rerun: bool, seeds: int, preset: str) -> dict | None:
-    """The notebooks' "running it yourself" cell: under test (``smoke``) the whole path, tiny, in a temporary
-    folder, its numbers labelled as meaningless; with ``rerun`` the experiment trained again into ``root/runs``;
-    else only the command that would do it."""
-    import shutil
-    import tempfile
-
-    from igx_lite.reproduce import format_table, reproduce
-
-    if smoke:
-        out = Path(tempfile.mkdtemp(prefix=f"igx_{name}_smoke_"))
-        print("SMOKE RUN (make test): a few tiny runs, to prove the path works; its numbers mean nothing.\n")
-        result = reproduce((name,), seeds=2, out=out, smoke=True, workers=1, progress=False)
-    elif rerun:
-        out = root / "runs"
-        result = reproduce((name,), seeds=seeds, preset=preset, out=out, workers=2)
-    else:
-        print(f"RERUN = False: nothing trained. Set RERUN = True in the parameters to train {name} again "
-              f"({seeds} seeds, preset {preset}) into runs/{preset}/; the command line does the same:\n"
-              f"    python -m igx_lite reproduce {name} --seeds {seeds} --preset {preset} --out runs")
-        return None
-    print(format_table(name, result["groups"], "train"))  # reproduce printed the test tables
-    print(f"\nwrote {sorted(p.name for p in (out / result['preset']).iterdir())} under {out / result['preset']}")
-    if smoke:
-        shutil.rmtree(out)
-    return result

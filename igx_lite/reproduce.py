@@ -346,3 +346,29 @@ def write_training_recording(out: str | Path = "data", preset: str = "default", 
     written = recorder.write(path, trainer)
     print(f"wrote {written} ({written.stat().st_size / 1e6:.1f} MB, {len(recorder.traces)} training episodes kept)")
     return written
+
+
+def rerun_experiment(name: str, root: Path, smoke: bool, rerun: bool, seeds: int, preset: str) -> dict | None:
+    """The notebooks' "running it yourself" cell: under test (``smoke``) the whole path, tiny, in a temporary
+    folder, its numbers labelled as meaningless; with ``rerun`` the experiment trained again into ``root/runs``;
+    else only the command that would do it."""
+    import shutil
+    import tempfile
+
+    if smoke:
+        out = Path(tempfile.mkdtemp(prefix=f"igx_{name}_smoke_"))
+        print("SMOKE RUN (make test): a few tiny runs, to prove the path works; its numbers mean nothing.\n")
+        result = reproduce((name,), seeds=2, out=out, smoke=True, workers=1, progress=False)
+    elif rerun:
+        out = root / "runs"
+        result = reproduce((name,), seeds=seeds, preset=preset, out=out, workers=2)
+    else:
+        print(f"RERUN = False: nothing trained. Set RERUN = True in the parameters to train {name} again "
+              f"({seeds} seeds, preset {preset}) into runs/{preset}/; the command line does the same:\n"
+              f"    python -m igx_lite reproduce {name} --seeds {seeds} --preset {preset} --out runs")
+        return None
+    print(format_table(name, result["groups"], "train"))  # reproduce printed the test tables
+    print(f"\nwrote {sorted(p.name for p in (out / result['preset']).iterdir())} under {out / result['preset']}")
+    if smoke:
+        shutil.rmtree(out)
+    return result

@@ -60,16 +60,20 @@ def play_episode(game: TagGame, policy: Policy, seed: int | None = None) -> Epis
     return EpisodeTrace(seed, np.array(actions), np.array(positions), np.array(rewards), np.array(visible))
 
 
-def replay(game: TagGame, seed: int, actions: np.ndarray) -> np.ndarray:
-    """Reset with ``seed`` and apply the joint ``actions`` (T, n_agents); returns the last observation.
+def replay(game: TagGame, seed: int, actions: np.ndarray, every: bool = False) -> np.ndarray:
+    """Reset with ``seed`` and apply the joint ``actions`` (T, n_agents); returns the last observation,
+    or with ``every`` all T + 1 of them, the reset's first: (T + 1, n_agents, obs_dim).
 
     Deterministic: the game has no noise, so this reaches exactly the state the
     actions reached the first time (Go-Explore's "return" by replay).
     """
     obs = game.reset(seed=seed)
+    seen = [obs] if every else None
     for a in actions:
         obs, _, _ = game.step(a)
-    return obs
+        if every:
+            seen.append(obs)
+    return np.array(seen) if every else obs
 
 
 def random_play(config: GameConfig, episodes: int, seed: int = 0) -> np.ndarray:

@@ -52,7 +52,7 @@ from igx_lite.recording_layers import (
     SeriesLayer,
     TextLayer,
 )
-from igx_lite.rollout import EpisodeTrace
+from igx_lite.rollout import EpisodeTrace, replay
 
 ARCHIVE_COLORMAP = "viridis"
 """The archive's cells, by the episode in which they were found."""
@@ -68,9 +68,9 @@ METRICS = {  # key of metrics.csv (without the agent) -> colour of its line
     "cells_recent": (0.2, 0.45, 0.85),
     "archive_size": (0.13, 0.57, 0.55),
 }
+"""The time series recorded per agent at every evaluation, one colour per meaning."""
 CURIOSITY_COLOR = (0.55, 0.25, 0.75)
 """The curiosity series: each recorded episode's mean intrinsic reward per step, per agent."""
-"""The time series recorded per agent at every evaluation, one colour per meaning."""
 
 
 def _visibility(positions: np.ndarray, n_agents: int, radius) -> np.ndarray:
@@ -121,10 +121,7 @@ class TrainingRecorder:
         episode is replayed in a game of its own (the trainer's is not touched) to get its observations, and
         the module only reads (its running statistics do not move)."""
         game = TagGame(trainer.config.game)
-        observations = [game.reset(seed=trace.seed)]
-        for actions in trace.actions:
-            observations.append(game.step(actions)[0])
-        replayed = np.array(observations)  # (T + 1, A, D)
+        replayed = replay(game, trace.seed, trace.actions, every=True)  # (T + 1, A, D)
         if not np.array_equal(game.snapshot().pos, trace.positions[-1]):
             raise RuntimeError("the recorded episode does not replay to the same positions; cannot add its curiosity")
         obs = torch.from_numpy(replayed[:-1])

@@ -37,12 +37,12 @@ def metrics_without_time(path):
     return [",".join(line.split(",")[:-1]) for line in path.read_text().splitlines()]
 
 
-def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: int = 4):
-    """Kill a run in episode ``die_at + 1`` (after a checkpoint), resume it, and compare with ``tmp_path/whole``."""
+def kill_run(config, out, monkeypatch, die_at: int = 4) -> None:
+    """Train ``config`` into ``out`` and kill it at the start of episode ``die_at + 1`` (after the checkpoint
+    at episode ``die_at``): the folder then holds an unfinished run."""
     from igx_lite.runs import train_run
     from igx_lite.train import Trainer
 
-    whole = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
     original = Trainer.run_episode
 
     def dies(self):
@@ -52,8 +52,16 @@ def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: i
 
     monkeypatch.setattr(Trainer, "run_episode", dies)
     with pytest.raises(KeyboardInterrupt):
-        train_run(config, tmp_path / "killed", progress=False)
+        train_run(config, out, progress=False)
     monkeypatch.setattr(Trainer, "run_episode", original)
+
+
+def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: int = 4):
+    """Kill a run in episode ``die_at + 1`` (after a checkpoint), resume it, and compare with ``tmp_path/whole``."""
+    from igx_lite.runs import train_run
+
+    whole = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
+    kill_run(config, tmp_path / "killed", monkeypatch, die_at)
     resumed = train_run(config, tmp_path / "killed", resume=True, progress=False)
     assert resumed["resumed_at_episode"] == die_at
     assert resumed["test"] == whole["test"]

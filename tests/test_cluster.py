@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import metrics_without_time, small_run
+from conftest import kill_run, metrics_without_time, small_run
 
 from igx_lite.cluster import pack, train_elsewhere, unpack
 from igx_lite.experiment4 import PREY_MODEL, reproduce_exp4
@@ -143,21 +143,10 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     """No Ray here: what travels. The frozen prey's model is read from the shipped copy (the repository is
     hidden), and a checkpoint the driver holds is resumed on the worker to the uninterrupted numbers."""
     import igx_lite.train_config
-    from igx_lite.train import Trainer
 
     config = small_run("maddpg", seed=5, prey="frozen", prey_model=PREY_MODEL)
     train_run(config, tmp_path / "whole", progress=False)
-    original = Trainer.run_episode
-
-    def dies_in_episode_3(self):
-        if self.episode == 2:  # after the checkpoint at episode 2
-            raise KeyboardInterrupt
-        return original(self)
-
-    monkeypatch.setattr(Trainer, "run_episode", dies_in_episode_3)
-    with pytest.raises(KeyboardInterrupt):
-        train_run(config, tmp_path / "killed", progress=False)
-    monkeypatch.setattr(Trainer, "run_episode", original)
+    kill_run(config, tmp_path / "killed", monkeypatch, die_at=2)  # after the checkpoint at episode 2
     assert (tmp_path / "killed" / "checkpoint.pt").exists()
     spec = RunSpec(config, tmp_path / "killed")
     job = pack(spec)

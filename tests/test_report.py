@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from igx_lite.files import repository_root
-from igx_lite.report import Report, Verdict, compare_values, interval, judge
+from igx_lite.report import Report, interval
+from igx_lite.verdicts import Verdict, compare_values, judge
 from igx_lite.reproduce import ci95
 from igx_lite.statistics import smallest_detectable_difference
 
