@@ -105,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train, floor: the methods to time; learn: the method to train (the first) "
                        "(default: maddpg; floor: maddpg icm)")
     bench.add_argument("--threads", type=positive_int, default=1, help="train, floor: torch threads (default: 1)")
+    bench.add_argument("--rounds", type=bounded_int(2, 10_000), default=15,
+                       help="floor: alternating rounds of the floor and the step; the median ratio counts (default: 15)")
     bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
     bench.add_argument("--workers", type=workers_arg(), default=2, help="learn: parallel runs (default: 2)")
     add_executor_options(bench, "learn: ")
@@ -236,7 +238,8 @@ def bench_command(args: argparse.Namespace) -> int:
     if args.what == "floor":
         from igx_lite.floor import bench_floor, format_floor
 
-        print(format_floor(bench_floor(methods=tuple(dict.fromkeys(args.method)), threads=args.threads)))
+        print(format_floor(bench_floor(methods=tuple(dict.fromkeys(args.method)), threads=args.threads,
+                                        rounds=args.rounds)))
     elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":

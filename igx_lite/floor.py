@@ -1,38 +1,51 @@
 """How close one learning step runs to this machine's floor (``python -m igx_lite bench floor``).
 
-In the per-step regime one gradient step per environment step is nearly all the time (README,
-Performance), and nearly all of a gradient step's arithmetic is matrix multiplies. So the floor is:
-the time those very multiplies take alone, one after another, at the speed this machine runs them.
+In the per-step regime the learning work of every environment step is nearly all the time (README,
+Performance), and nearly all of its arithmetic is matrix multiplies. So the floor is: the time those
+very multiplies take alone, one after another, at the speed this machine runs them.
 
-1. One learning step (MADDPG's update, and for ``icm`` the curiosity module's step before it) runs
-   under ``torch.profiler`` with ``record_shapes``: every matrix multiply of the forward and the
-   backward passes, with its operator and input shapes, and under ``torch.utils.flop_counter`` for its
-   floating-point operations.
-2. Each distinct multiply is timed alone on random inputs of the same shapes (best of several
-   repeats); their sum, weighted by how often the step runs each, is the floor.
-3. The learning step itself is timed the same way, and the ratio step / floor says how much of the
-   step is something else: elementwise work, memory traffic, allocation, Python.
+1. The learning step is what training runs at each environment step of the per-step regime,
+   :meth:`igx_lite.train.Trainer.learn_if_due`: draw a batch, the curiosity module's step (``icm``),
+   MADDPG's update, and at every 10th step the soft update of the targets. It runs under
+   ``torch.profiler`` with ``record_shapes``: every matrix multiply of the forward and the backward
+   passes, with its operator, input shapes and input strides (a backward pass multiplies transposed
+   views); and under ``torch.utils.flop_counter`` for its floating-point operations.
+2. Each distinct multiply is timed alone on random inputs of the same shapes and strides (best of
+   several repeats); their sum, weighted by how often the step runs each, is the floor.
+3. The step itself is timed the same way. The two are timed in alternating rounds, so that a spell in
+   which the machine runs slower (a shared machine has them) slows both alike; each round gives a ratio
+   step / floor, and the median and quartiles of the rounds' ratios are the result.
+4. Where the rest goes: one more profile of the step splits its time into the multiplies and every
+   other operator. Most other operators stream a 1 MB activation (4 agents x 1,024 transitions x 64
+   units of float32) through memory, so this machine's copy bandwidth on 1 MB tensors that are not in
+   cache is measured beside it.
 
-The floor is this machine's and this torch's: the ratio, not the milliseconds, carries to another machine.
+The floor is this machine's and this torch's: the ratio, not the milliseconds, carries to another machine,
+and even the ratio depends on how fast the machine multiplies against how fast it moves memory.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import statistics
 import sys
 import time
 from collections import Counter
 
 import torch
+from tqdm.auto import tqdm
 
 MATMULS = ("aten::bmm", "aten::baddbmm", "aten::mm", "aten::addmm")
 """The profiler's names of the matrix multiplies a learning step runs."""
 
+TARGET_EVERY_CALLS = 10
+"""Calls of the step that cover one full cycle of the per-step regime (targets every 10th step)."""
+
 
 def learning_step(method: str = "maddpg", seed: int = 0, threads: int = 1):
-    """A function that runs one learning step of the per-step regime on a batch of real transitions
-    (the buffer filled by the policies' own play up to the warm-up), and the trainer it belongs to."""
+    """A function that runs the learning work of one environment step of the per-step regime, on the
+    buffer filled by the policies' own play up to the warm-up, and the trainer it belongs to."""
     from igx_lite.maddpg import PRESETS
     from igx_lite.train import Trainer, TrainConfig
 
@@ -41,15 +54,10 @@ def learning_step(method: str = "maddpg", seed: int = 0, threads: int = 1):
     while len(trainer.buffer) < config.maddpg.warmup:
         trainer.run_episode()
         trainer.episode += 1
-    batch = trainer.buffer.sample(config.maddpg.batch_size, trainer.sample_rng)
 
     def step():
-        obs, actions, rewards, next_obs = batch
-        if trainer.curiosity is not None:
-            intrinsic, _ = trainer.curiosity.step(obs, actions, next_obs)
-            rewards = rewards + intrinsic
-        trainer.learner.update(obs, actions, rewards, next_obs)
-        trainer.learner.update_targets()
+        trainer.env_steps += 1  # as if the game had stepped: a gradient step is due at every step
+        trainer.learn_if_due()
 
     return step, trainer
 
@@ -80,8 +88,12 @@ def _quiet_stderr():
         os.close(saved)
 
 
-def matmuls_of(step, calls: int = 3) -> Counter:
-    """(operator, input shapes) -> how many times one call of ``step`` runs it."""
+def _shapes(values) -> tuple:
+    return tuple(tuple(v) for v in values)
+
+
+def matmuls_of(step, calls: int = TARGET_EVERY_CALLS) -> Counter:
+    """(operator, input shapes, input strides) -> how many times one call of ``step`` runs it."""
     from torch.profiler import ProfilerActivity, profile
 
     with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
@@ -90,14 +102,22 @@ def matmuls_of(step, calls: int = 3) -> Counter:
     counts = Counter()
     for event in prof.events():
         if event.name in MATMULS:
-            counts[(event.name, tuple(tuple(s) for s in event.input_shapes))] += 1
+            counts[(event.name, _shapes(event.input_shapes), _shapes(event.structured_input_strides))] += 1
     return Counter({key: n / calls for key, n in counts.items()})
 
 
-def _op(name: str, shapes: tuple):
-    """The multiply ``name`` on random contiguous inputs of ``shapes`` (its tensor arguments)."""
+def _tensor(shape: tuple, stride: tuple, generator: torch.Generator) -> torch.Tensor:
+    """A random tensor of ``shape`` laid out with ``stride`` (a transposed view, a stride-0 broadcast)."""
+    extent = 1 + sum((size - 1) * step for size, step in zip(shape, stride))
+    return torch.randn(extent, generator=generator).as_strided(shape, stride)
+
+
+def _op(name: str, shapes: tuple, strides: tuple | None = None):
+    """The multiply ``name`` on random inputs of ``shapes`` (its tensor arguments), laid out with
+    ``strides`` (contiguous when None)."""
     generator = torch.Generator().manual_seed(0)
-    tensors = [torch.randn(s, generator=generator) for s in shapes if len(s)]
+    strides = strides or [torch.empty(s).stride() if len(s) else () for s in shapes]
+    tensors = [_tensor(tuple(s), tuple(st), generator) for s, st in zip(shapes, strides) if len(s)]
     function = {"aten::bmm": torch.bmm, "aten::baddbmm": torch.baddbmm, "aten::mm": torch.mm,
                 "aten::addmm": torch.addmm}[name]
     return lambda: function(*tensors[:3])
@@ -112,33 +132,85 @@ def flops_of(step) -> int:
     return int(counter.get_total_flops())
 
 
-def bench_floor(methods=("maddpg", "icm"), seed: int = 0, threads: int = 1) -> dict:
-    """Per method: the learning step's FLOPs, its multiplies' floor, the step's own time, and their ratio."""
+def where_time_goes(step, calls: int = 2 * TARGET_EVERY_CALLS, top: int = 4) -> dict:
+    """The profiled step's own time split: the share of its multiplies, and the ``top`` other operators'
+    shares (self time, as fractions of all operators' self time)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(calls):
+            step()
+    self_times = Counter()
+    for event in prof.key_averages():
+        if event.key.startswith("aten::"):
+            self_times[event.key] += event.self_cpu_time_total
+    total = sum(self_times.values())
+    matmul = sum(t for name, t in self_times.items() if name in MATMULS)
+    others = [(name.removeprefix("aten::"), t / total) for name, t in self_times.most_common() if name not in MATMULS]
+    return {"matmul_share": matmul / total, "others": others[:top]}
+
+
+def copy_bandwidth(megabytes: float = 1.0, buffers: int = 64) -> float:
+    """GB/s of ``copy_`` from ``buffers`` distinct tensors of ``megabytes`` each (read and write counted),
+    best of 5: the speed of a pass over an activation that is no longer in cache."""
+    n = int(megabytes * 2**20 / 4)
+    sources, target = [torch.randn(n) for _ in range(buffers)], torch.empty(n)
+    best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        for source in sources:
+            target.copy_(source)
+        best = min(best, time.perf_counter() - start)
+    return 2 * megabytes * 2**20 * buffers / best / 1e9
+
+
+def bench_floor(methods=("maddpg", "icm"), seed: int = 0, threads: int = 1, rounds: int = 15,
+                progress: bool = True) -> dict:
+    """Per method: the learning step's FLOPs, its multiplies' floor, the step's own time, their ratio (median
+    and quartiles over ``rounds`` alternating rounds), and where the step's time goes."""
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 2:
+        raise ValueError(f"rounds = {rounds!r}: expected an integer >= 2 (the quartiles need two rounds)")
     torch.set_num_threads(threads)
     results = {}
     for method in methods:
         step, trainer = learning_step(method, seed, threads)
         ops = matmuls_of(step)
-        floor = sum(n * best_seconds(_op(name, shapes)) for (name, shapes), n in ops.items())
-        seconds = best_seconds(step, repeats=5, inner=10)
+        multiplies = [(_op(name, shapes, strides), n) for (name, shapes, strides), n in ops.items()]
+        floors, steps = [], []
+        for _ in tqdm(range(rounds), desc=f"floor {method}", unit="round", disable=not progress, leave=False):
+            floors.append(sum(n * best_seconds(run, repeats=3, inner=10) for run, n in multiplies))
+            steps.append(best_seconds(step, repeats=3, inner=TARGET_EVERY_CALLS))
+        ratios = [s / f for s, f in zip(steps, floors)]
+        low, _, high = statistics.quantiles(ratios, n=4, method="inclusive")
         flops = flops_of(step)
-        results[method] = {"flops": flops, "matmuls": int(sum(ops.values())), "distinct_shapes": len(ops),
-                           "floor_ms": 1e3 * floor, "step_ms": 1e3 * seconds, "ratio": seconds / floor,
-                           "gflops_at_floor": flops / floor / 1e9,
+        floor, seconds = statistics.median(floors), statistics.median(steps)
+        results[method] = {"flops": flops, "matmuls": int(round(sum(ops.values()))), "distinct_shapes": len(ops),
+                           "floor_ms": 1e3 * floor, "step_ms": 1e3 * seconds,
+                           "ratio": statistics.median(ratios), "ratio_quartiles": [low, high], "rounds": rounds,
+                           "gflops_at_floor": flops / floor / 1e9, "where": where_time_goes(step),
                            "batch": trainer.config.maddpg.batch_size, "agents": trainer.game.n_agents}
-    return {"threads": threads, "torch": torch.__version__, "methods": results}
+    return {"threads": threads, "torch": torch.__version__, "copy_gb_per_s": copy_bandwidth(), "methods": results}
 
 
 def format_floor(record: dict) -> str:
     from igx_lite.files import machine
 
-    lines = [f"one learning step of the per-step regime, batch {next(iter(record['methods'].values()))['batch']}, "
-             f"torch {record['torch']}, {record['threads']} thread(s), {machine()}",
+    first = next(iter(record["methods"].values()))
+    lines = [f"the learning work of one step of the per-step regime (a batch of {first['batch']} drawn, the "
+             f"update, targets every {TARGET_EVERY_CALLS}th step), torch {record['torch']}, "
+             f"{record['threads']} thread(s), {machine()}; median of {first['rounds']} rounds",
              f"  {'method':8s} {'GFLOP':>6s} {'matmuls':>8s} {'floor ms':>9s} {'step ms':>8s} {'step / floor':>12s} "
-             f"{'GFLOP/s at the floor':>21s}"]
+             f"{'(quartiles)':>13s} {'GFLOP/s at the floor':>21s}"]
     for method, r in record["methods"].items():
+        low, high = r["ratio_quartiles"]
         lines.append(f"  {method:8s} {r['flops'] / 1e9:6.3f} {r['matmuls']:8d} {r['floor_ms']:9.2f} {r['step_ms']:8.2f} "
-                     f"{r['ratio']:11.2f}x {r['gflops_at_floor']:21.1f}")
-    lines.append("  floor: the step's own matrix multiplies (forward and backward), each timed alone on its shapes")
+                     f"{r['ratio']:11.2f}x {f'{low:.2f}-{high:.2f}':>13s} {r['gflops_at_floor']:21.1f}")
+    lines.append("  floor: the step's own matrix multiplies (forward and backward), each timed alone on its shapes and strides")
+    for method, r in record["methods"].items():
+        where = r["where"]
+        others = ", ".join(f"{name} {share:.0%}" for name, share in where["others"])
+        lines.append(f"  {method}, profiled: multiplies {where['matmul_share']:.0%} of the step's operator time; "
+                     f"then {others}")
+    lines.append(f"  this machine copies 1 MB tensors that are not in cache at {record['copy_gb_per_s']:.1f} GB/s "
+                 f"(read and write): {2 * 2**20 / record['copy_gb_per_s'] / 1e6:.2f} ms per pass over one activation")
     return "\n".join(lines)
-
