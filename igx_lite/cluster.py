@@ -8,15 +8,18 @@ comes back as data:
 1. The driver (the machine that runs ``reproduce``) packs a run: its config, the files of its folder
    that let it resume (a checkpoint left by an earlier stop) and the files its config reads (the
    frozen prey's ``model.pt``): :func:`pack`.
-2. A Ray worker unpacks it into a temporary folder of its own, trains it there exactly as
-   :func:`igx_lite.runs.train_run` always does, and returns the folder's files as bytes:
-   :func:`train_elsewhere`. Its summary's provenance names the worker's machine (``host``).
-3. The driver writes them into the run's folder under the folder's lock, each file atomically and
-   ``summary.json`` last, exactly where a local run would have left them: :func:`unpack`.
+2. A Ray worker unpacks it into a temporary folder of its own and trains it there exactly as
+   :func:`igx_lite.runs.train_run` always does: :func:`train_elsewhere`. It streams back every
+   checkpoint the run writes, as it writes it, and at the end the folder's files as bytes. Its
+   summary's provenance names the worker's machine (``host``).
+3. The driver writes each checkpoint into the run's folder as it comes (:func:`keep_checkpoint`), and
+   the finished run's files under the folder's lock, each file atomically and ``summary.json`` last,
+   exactly where a local run would have left them: :func:`unpack`.
 
-Runs are deterministic, so a run Ray retries after its worker died (``RETRIES``) gives the same files,
-and a sweep stopped on the cluster goes on where it stopped: finished runs are on the driver's disk; the
-runs in flight start again (from the driver's checkpoint where it has one).
+Runs are deterministic, so nothing depends on where a run stopped and went on. A run whose worker process
+or machine died is sent again (``RETRIES``), packed with the latest checkpoint that came back; a sweep
+stopped on the driver goes on where it stopped: finished runs are on the driver's disk, and the runs that
+were in flight resume from their latest checkpoint there.
 
 The kit's code reaches the workers through Ray itself (the ``igx_lite`` package is shipped as a
 runtime-environment module), so a worker needs only the pinned environment (``environment.txt``),
@@ -31,6 +34,7 @@ import platform
 import shutil
 import socket
 import tempfile
+import threading
 from concurrent.futures import Executor, Future
 from pathlib import Path
 
@@ -39,7 +43,9 @@ from igx_lite.locks import folder_lock
 from igx_lite.train_config import INPUTS_VARIABLE, input_path
 
 RETRIES = 3
-"""How often Ray starts a run again whose worker process or machine died under it."""
+"""How often a run is sent again whose worker process or machine died under it."""
+STREAM_POLL_SECONDS = 1.0
+"""How often a worker looks for a new checkpoint of the run it trains, to send it back."""
 KEPT_OUT = ("checkpoint.pt", ".lock")
 """Files of a finished run's folder that do not travel back: no resume is left to do, no lock to hold."""
 EXECUTORS = ("process", "ray")
@@ -70,8 +76,9 @@ def pack(spec) -> dict:
             "inputs": inputs}
 
 
-def train_elsewhere(job: dict) -> dict:
-    """On a worker: train the packed run in a temporary folder; its files (name -> bytes) and the machine."""
+def train_elsewhere(job: dict):
+    """On a worker: train the packed run in a temporary folder. A generator: ``{"checkpoint": bytes}`` each
+    time the run writes a checkpoint, then ``{"files": name -> bytes, "host": machine}`` once it finished."""
     from igx_lite.runs import CHECKPOINT, train_run
 
     root = Path(tempfile.mkdtemp(prefix="igx_run_"))
@@ -85,14 +92,55 @@ def train_elsewhere(job: dict) -> dict:
         for name, data in job["folder"].items():
             (out / name).write_bytes(data)
         os.environ[INPUTS_VARIABLE] = str(root / "inputs")
-        train_run(job["config"], out, resume=(out / CHECKPOINT).exists(), progress=False, command=job["command"])
-        return {"files": read_folder(out, skip=KEPT_OUT), "host": platform.node()}
+        failed = []
+
+        def train() -> None:
+            try:
+                train_run(job["config"], out, resume=(out / CHECKPOINT).exists(), progress=False,
+                          command=job["command"])
+            except BaseException as err:  # raised below, in the generator's own thread
+                failed.append(err)
+
+        trainer = threading.Thread(target=train, name="train_run")
+        trainer.start()
+        sent = _identity(out / CHECKPOINT)  # the one it came with needs no sending back
+        while trainer.is_alive():
+            trainer.join(STREAM_POLL_SECONDS)
+            latest = _identity(out / CHECKPOINT)
+            if latest is not None and latest != sent and trainer.is_alive():
+                try:
+                    data = (out / CHECKPOINT).read_bytes()  # written atomically: the old file or the new one
+                except FileNotFoundError:  # the run finished and deleted it meanwhile
+                    continue
+                sent = latest
+                yield {"checkpoint": data}
+        if failed:
+            raise failed[0]
+        yield {"files": read_folder(out, skip=KEPT_OUT), "host": platform.node()}
     finally:
         if previous is None:
             os.environ.pop(INPUTS_VARIABLE, None)
         else:
             os.environ[INPUTS_VARIABLE] = previous
         shutil.rmtree(root, ignore_errors=True)
+
+
+def _identity(path: Path):
+    """What tells one version of a file from the next (an atomic write makes a new inode), or None."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return None
+    return stat.st_ino, stat.st_mtime_ns, stat.st_size
+
+
+def keep_checkpoint(spec, data: bytes) -> None:
+    """On the driver: a checkpoint that came back from the run's worker, written into the run's folder."""
+    from igx_lite.runs import CHECKPOINT, SUMMARY
+
+    with folder_lock(spec.out, "run"):
+        if not (spec.out / SUMMARY).exists():  # a run finished meanwhile (another driver) needs none
+            atomic_write_bytes(spec.out / CHECKPOINT, data)
 
 
 def unpack(spec, result: dict) -> None:
@@ -121,8 +169,13 @@ def check_reachable(address: str, seconds: float = 5.0) -> None:
 
 
 def _call(fn, *args, **kwargs):
-    """The one Ray task: call ``fn`` on a worker (Ray names the worker process ``ray::_call`` meanwhile)."""
+    """A Ray task: call ``fn`` on a worker (Ray names the worker process ``ray::_call`` meanwhile)."""
     return fn(*args, **kwargs)
+
+
+def _stream(fn, *args, **kwargs):
+    """A Ray task whose results stream back as the generator ``fn`` yields them (``ray::_stream``)."""
+    yield from fn(*args, **kwargs)
 
 
 class RayExecutor(Executor):
@@ -155,7 +208,10 @@ class RayExecutor(Executor):
                                    "with `ray start --head` (then --address auto), name its head as HOST:PORT, or "
                                    "pass --address local to start one in this process") from None
         self._task = ray.remote(num_cpus=1, max_retries=retries)(_call)
+        self._stream = ray.remote(num_cpus=1, max_retries=0)(_stream)  # submit_run sends a run again itself
+        self.retries = retries
         self._refs: list = []
+        self._closing = False
 
     @property
     def cpus(self) -> int:
@@ -167,7 +223,42 @@ class RayExecutor(Executor):
         self._refs.append(ref)
         return ref.future()
 
+    def submit_run(self, spec) -> Future:
+        """Train ``spec`` (a :class:`igx_lite.runner.RunSpec`) on the cluster: a Future of the files that
+        :func:`unpack` writes. Meanwhile the run's checkpoints are written into ``spec.out`` as they come
+        back, and a run whose worker or machine died is sent again from the latest, ``retries`` times."""
+        future = Future()
+        future.set_running_or_notify_cancel()
+        threading.Thread(target=self._follow, args=(spec, future), daemon=True, name=f"run {spec.out}").start()
+        return future
+
+    def _follow(self, spec, future: Future) -> None:
+        errors = self._ray.exceptions
+        for attempt in range(self.retries + 1):
+            stream = self._stream.remote(train_elsewhere, pack(spec))
+            self._refs.append(stream)
+            try:
+                for ref in stream:
+                    item = self._ray.get(ref)
+                    if "checkpoint" in item:
+                        keep_checkpoint(spec, item["checkpoint"])
+                    else:
+                        future.set_result(item)
+                        return
+                raise ClusterError(f"the run for {spec.out} ended on the cluster without sending its files")
+            except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run gives it
+                future.set_exception(err.as_instanceof_cause())
+                return
+            except errors.RayError as err:  # its worker process or machine died: send it again
+                if attempt == self.retries or self._closing:
+                    future.set_exception(err)
+                    return
+            except BaseException as err:
+                future.set_exception(err)
+                return
+
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._closing = True
         if cancel_futures:
             for ref in self._refs:
                 self._ray.cancel(ref, force=True)

@@ -5,8 +5,8 @@ skipped; unfinished ones (a checkpoint) resume where they stopped; the rest
 start. Runs go to a pool of worker processes (torch limited to one thread each:
 on 2 cores that was faster than threads). The executor is a parameter: an executor
 whose workers do not share this disk (``shares_files = False``: a Ray cluster,
-:mod:`igx_lite.cluster`) gets each run packed as data and returns its files, which
-are written here. Pool workers end with the process that started them
+:mod:`igx_lite.cluster`) takes each run whole (``submit_run``) and returns its files,
+which are written here. Pool workers end with the process that started them
 (:func:`die_with_parent`): a killed sweep leaves no process behind.
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from igx_lite.cluster import pack, train_elsewhere, unpack
+from igx_lite.cluster import unpack
 from igx_lite.files import read_json
 from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
 from igx_lite.train_config import TrainConfig
@@ -97,7 +97,7 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
     elsewhere = not getattr(executor, "shares_files", True)  # its workers see none of this disk
     try:
         if elsewhere:
-            futures = {executor.submit(train_elsewhere, pack(s)): s for s in todo}
+            futures = {executor.submit_run(s): s for s in todo}
         else:
             futures = {executor.submit(_run_one, s): s for s in todo}
         for future in as_completed(futures):

@@ -2,10 +2,12 @@
 
 The runs of a cluster share no files with the driver: they travel as data and are written on the
 driver. What must hold: the same files as the process pool writes, bit for bit (but the wall times and
-the provenance), also when a worker is killed mid-run (Ray runs it again) and when the driver itself is
-killed mid-sweep (the next call goes on where it stopped).
+the provenance), also when a worker is killed mid-run (the run is sent again) and when the driver itself
+is killed mid-sweep (the next call goes on where it stopped); and a run's checkpoints come back as it
+trains, so that either death loses only the time since the latest one.
 """
 
+import dataclasses
 import json
 import os
 import shutil
@@ -21,6 +23,7 @@ from conftest import kill_run, metrics_without_time, small_run
 
 from igx_lite.cluster import pack, train_elsewhere, unpack
 from igx_lite.experiment4 import PREY_MODEL, reproduce_exp4
+from igx_lite.recheck import compare_runs, reproduced
 from igx_lite.runner import RunSpec
 from igx_lite.runs import train_run
 from igx_lite.viewer import free_port
@@ -97,11 +100,11 @@ def finish(process: subprocess.Popen) -> str:
 
 
 def running_tasks() -> list[int]:
-    """Ray worker processes running a task now (Ray titles them ``ray::_call``, the kit's one task)."""
+    """Ray worker processes running a run now (Ray titles them ``ray::_stream``, the task that trains one)."""
     pids = []
     for entry in Path("/proc").iterdir():
         try:
-            if entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(b"ray::_call"):
+            if entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(b"ray::_stream"):
                 pids.append(int(entry.name))
         except OSError:
             pass
@@ -139,9 +142,68 @@ def test_a_worker_killed_mid_run_and_a_driver_killed_mid_sweep_leave_the_same_re
     assert_same_runs(pool_sweep, tmp_path)
 
 
+DRIVER = """
+import json, sys
+from pathlib import Path
+from igx_lite.cluster import RayExecutor
+from igx_lite.runner import RunSpec, run_all
+from igx_lite.train_config import TrainConfig
+
+executor = RayExecutor(sys.argv[2])
+try:
+    run_all([RunSpec(TrainConfig.from_dict(json.loads(sys.argv[1])), Path(sys.argv[3]))], executor=executor, progress=False)
+finally:
+    executor.shutdown(cancel_futures=True)
+"""
+
+
+def drive(address: str, config, out: Path) -> subprocess.Popen:
+    """A driver that trains the one run ``config`` into ``out`` on the cluster, in the background."""
+    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(config.to_dict()), address, str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def wait_for(condition, process: subprocess.Popen, what: str) -> None:
+    deadline = time.monotonic() + SWEEP_LIMIT
+    while not condition():
+        assert process.poll() is None, f"the driver ended before {what}: {process.communicate()[0]}"
+        assert time.monotonic() < deadline, f"no {what} within {SWEEP_LIMIT} s"
+        time.sleep(0.02)
+
+
+def test_checkpoints_come_back_as_a_run_trains_so_it_goes_on_from_the_latest_when_its_worker_or_the_driver_dies(
+        cluster, tmp_path):
+    # 60 episodes with a checkpoint every 4: about 10 s of training, long enough to die in the middle of
+    config = dataclasses.replace(small_run("maddpg", seed=1, maddpg={"hidden": 64, "batch_size": 256, "update_every": 1}),
+                                 episodes=60, checkpoint_every=4, eval_every=4)
+    train_run(config, tmp_path / "whole", progress=False)
+
+    out = tmp_path / "worker_killed"  # the run is sent again, from the checkpoint that came back, in the same sweep
+    process = drive(cluster, config, out)
+    wait_for(lambda: (out / "checkpoint.pt").exists() and running_tasks(), process, "a checkpoint on the driver's disk")
+    os.kill(running_tasks()[0], signal.SIGKILL)
+    finish(process)
+
+    out = tmp_path / "driver_killed"  # the next call resumes from the checkpoint that came back
+    process = drive(cluster, config, out)
+    wait_for(lambda: (out / "checkpoint.pt").exists(), process, "a checkpoint on the driver's disk")
+    process.kill()
+    process.wait()
+    assert (out / "checkpoint.pt").exists() and not (out / "summary.json").exists()
+    finish(drive(cluster, config, out))
+
+    for out in (tmp_path / "worker_killed", tmp_path / "driver_killed"):
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["resumed_at_episode"] and summary["resumed_at_episode"] % 4 == 0, out  # from a checkpoint
+        assert reproduced(compare_runs(tmp_path / "whole", out)), out
+        assert not (out / "checkpoint.pt").exists()
+
+
 def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_the_repository(tmp_path, monkeypatch):
     """No Ray here: what travels. The frozen prey's model is read from the shipped copy (the repository is
-    hidden), and a checkpoint the driver holds is resumed on the worker to the uninterrupted numbers."""
+    hidden), a checkpoint the driver holds is resumed on the worker to the uninterrupted numbers, and the
+    worker's new checkpoints come back before its files."""
+    import igx_lite.cluster
     import igx_lite.train_config
 
     config = small_run("maddpg", seed=5, prey="frozen", prey_model=PREY_MODEL)
@@ -152,7 +214,9 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     job = pack(spec)
     assert set(job["folder"]) == {"checkpoint.pt", "metrics.csv"} and set(job["inputs"]) == {PREY_MODEL}
     monkeypatch.setattr(igx_lite.train_config, "ROOT", tmp_path / "no_repository")
-    result = train_elsewhere(job)
+    monkeypatch.setattr(igx_lite.cluster, "STREAM_POLL_SECONDS", 0.001)
+    *checkpoints, result = train_elsewhere(job)
+    assert checkpoints and all(set(c) == {"checkpoint"} for c in checkpoints)  # streamed back as they were written
     assert set(result["files"]) == {"metrics.csv", "model.pt", "summary.json"}
     unpack(spec, result)
     assert not (tmp_path / "killed" / "checkpoint.pt").exists()
