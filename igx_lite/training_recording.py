@@ -37,6 +37,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import rerun as rr
 import rerun.blueprint as rrb
 import torch
 
@@ -222,7 +223,7 @@ def legend_text(episodes: int, has_archive: bool) -> str:
               f"0 (dark) to {episodes} (bright); arena cells only.",
               "- **Detached cells** (orange): visited by the policy, but not in the recent window: "
               "the cells that `detachment` counts (detachment = detached / cells ever).",
-              "- Agents: predators red, magenta, violet; the prey green. Hover any disc for its class and value."]
+              "- Agents: predators red, magenta, violet; the prey green; landmarks grey. Hover any disc for its name, class and value."]
     return "\n".join(lines)
 
 
@@ -233,6 +234,9 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     arena = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
     wide = [-archive_half, archive_half]
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
+    # Twelve small views: the agents' and landmarks' name labels would cover the cells (and, zoomed out to the
+    # archive, each other). The legend names the colours; hovering a disc names it.
+    unlabelled = [rr.Points2D.from_fields(show_labels=False)]
     rows = []
     for name, role in zip(scene.names[: scene.n_agents], role_names(scene)):
         views = []
@@ -241,15 +245,15 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
                 name=f"{role}: archive ({ARCHIVE_COLORMAP}: episode found, 0-{episodes}), frontier (cyan)",
                 origin="world", contents=[*scenery, f"+ /world/archive/{name}", f"+ /world/frontier/{name}",
                                           f"+ /world/exploration/{name}"],
-                visual_bounds=rrb.VisualBounds2D(x_range=wide, y_range=wide)))
+                visual_bounds=rrb.VisualBounds2D(x_range=wide, y_range=wide), defaults=unlabelled))
         views.append(rrb.Spatial2DView(
             name=f"{role}: policy cells ({POLICY_COLORMAP}: episodes since last visit, 0-{episodes})",
             origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}"],
-            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)))
+            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena), defaults=unlabelled))
         views.append(rrb.Spatial2DView(
             name=f"{role}: detached cells (orange: visited, not recently)",
             origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}/detached"],
-            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)))
+            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena), defaults=unlabelled))
         counts = [f"+ /metrics/{name}/{key}" for key in METRICS if key != "detachment"]
         series = [rrb.TimeSeriesView(name=f"{role}: detachment", origin="metrics",
                                      contents=[f"+ /metrics/{name}/detachment"]),

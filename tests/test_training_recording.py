@@ -151,6 +151,8 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == [["episode"]]
     queries = [q for p in parts.values() for q in p.get("ViewContents:query", [[]])[0]]
     assert "+ /world/policy_cells/agent_0/detached" in queries and "+ /world/policy_cells/agent_0" in queries
+    unlabelled = [p for entity, p in parts.items() if entity.endswith("/defaults") and p.get("Points2D:show_labels") == [[False]]]
+    assert len(unlabelled) == 3 * 4  # the small maps (3 per agent) draw no name labels over their cells
 
 
 def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detachment(tmp_path):

@@ -1,9 +1,11 @@
 """The committed training recording, opened in the web viewer in a real headless browser: its views appear.
 
 The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the check reads pixels: once
-the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the prey's
-green and the predators' colours, in the amounts that the default layout's views draw them. A page that
-loads but shows no recording, or shows it without the kit's views, holds none of them.
+the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the archive's
+and the policy cells' colour maps and the prey's green, in the amounts that the default layout's views draw
+them. The viewer's own welcome page, without a recording, holds none of them (checked by hand: 0 orange,
+0 viridis and 0 green pixels, and 466 magma-like ones in its dark text, against about 8,800 in the views;
+the recording's last frame: 535 orange, 1,472 viridis, 28 green).
 
 Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
 the test is skipped and says so, except where ``IGX_REQUIRE_BROWSER=1`` (``.ci/run`` sets it): there a
@@ -23,8 +25,8 @@ import numpy as np
 import pytest
 
 from igx_lite.files import repository_root
-from igx_lite.palette import PREDATOR_COLORS, PREY_COLORS
-from igx_lite.training_recording import DETACHED_COLOR
+from igx_lite.palette import PREY_COLORS
+from igx_lite.training_recording import ARCHIVE_COLORMAP, DETACHED_COLOR, POLICY_COLORMAP
 from igx_lite.viewer import free_port, serve_web
 
 RECORDING = repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"
@@ -34,15 +36,30 @@ SECONDS = 240
 """How long the recording may take to stream in and render (about 20-60 s on 2 idle cores)."""
 TOLERANCE = 0.06
 """How far (per RGB channel, in [0, 1]) a pixel may be from a colour and still count as it."""
-ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 30),
-          "predators (their colours)": (PREDATOR_COLORS, 30)}
+
+
+def colormap_colors(name: str, low: float = 0.0, n: int = 41) -> list:
+    """``n`` colours of the matplotlib colour map ``name`` from ``low`` to its top: a cell's colour is near one."""
+    import matplotlib
+
+    return [matplotlib.colormaps[name](v)[:3] for v in np.linspace(low, 1.0, n)]
+
+
+ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 15),
+          "archive cells": (colormap_colors(ARCHIVE_COLORMAP), 700),
+          "policy cells": (colormap_colors(POLICY_COLORMAP, low=0.05), 3000)}
 """What -> (its colours, the fewest pixels of them that show the view is drawn; a detached cell is about
-5 x 5 pixels). The predators count together: which of them is inside the arena's views depends on the frame
-the viewer shows (it ends on the last one, where predator 0 is outside them)."""
+5 x 5 pixels, the prey a disc of a few pixels in each arena view). The agents' name labels are off in these
+small views, and the predators are not checked: at the frame the viewer ends on (the last), they are outside
+the arena views, and a few pixels each in the zoomed-out archive views."""
 
 
 def pixels_of(image: np.ndarray, colors) -> int:
-    return sum(int(np.all(np.abs(image[..., :3] - np.asarray(c)) < TOLERANCE, axis=-1).sum()) for c in colors)
+    """How many pixels of ``image`` are within TOLERANCE of one of ``colors`` (each pixel counted once)."""
+    near = np.zeros(image.shape[:2], dtype=bool)
+    for c in colors:
+        near |= np.all(np.abs(image[..., :3] - np.asarray(c)) < TOLERANCE, axis=-1)
+    return int(near.sum())
 
 
 class Browser:
