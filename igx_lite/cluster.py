@@ -28,6 +28,7 @@ not a copy of the repository.
 
 from __future__ import annotations
 
+import concurrent.futures
 import logging
 import os
 import platform
@@ -101,13 +102,13 @@ def train_elsewhere(job: dict):
             except BaseException as err:  # raised below, in the generator's own thread
                 failed.append(err)
 
-        trainer = threading.Thread(target=train, name="train_run")
-        trainer.start()
         sent = _identity(out / CHECKPOINT)  # the one it came with needs no sending back
-        while trainer.is_alive():
-            trainer.join(STREAM_POLL_SECONDS)
+        training = threading.Thread(target=train, name="train_run")
+        training.start()
+        while training.is_alive():
+            training.join(STREAM_POLL_SECONDS)
             latest = _identity(out / CHECKPOINT)
-            if latest is not None and latest != sent and trainer.is_alive():
+            if latest is not None and latest != sent and training.is_alive():
                 try:
                     data = (out / CHECKPOINT).read_bytes()  # written atomically: the old file or the new one
                 except FileNotFoundError:  # the run finished and deleted it meanwhile
@@ -135,7 +136,8 @@ def _identity(path: Path):
 
 
 def keep_checkpoint(spec, data: bytes) -> None:
-    """On the driver: a checkpoint that came back from the run's worker, written into the run's folder."""
+    """On the driver: a checkpoint that came back from the run's worker, written into the run's folder
+    (alone: the metrics so far are inside it, and metrics.csv comes with the finished run's files)."""
     from igx_lite.runs import CHECKPOINT, SUMMARY
 
     with folder_lock(spec.out, "run"):
@@ -210,7 +212,8 @@ class RayExecutor(Executor):
         self._task = ray.remote(num_cpus=1, max_retries=retries)(_call)
         self._stream = ray.remote(num_cpus=1, max_retries=0)(_stream)  # submit_run sends a run again itself
         self.retries = retries
-        self._refs: list = []
+        self._refs: list = []  # every task sent, to cancel at shutdown
+        self._futures: list[Future] = []
         self._closing = False
 
     @property
@@ -227,41 +230,55 @@ class RayExecutor(Executor):
         """Train ``spec`` (a :class:`igx_lite.runner.RunSpec`) on the cluster: a Future of the files that
         :func:`unpack` writes. Meanwhile the run's checkpoints are written into ``spec.out`` as they come
         back, and a run whose worker or machine died is sent again from the latest, ``retries`` times."""
+        job = pack(spec)  # a run that cannot travel is refused here, at once
         future = Future()
         future.set_running_or_notify_cancel()
-        threading.Thread(target=self._follow, args=(spec, future), daemon=True, name=f"run {spec.out}").start()
+        self._futures.append(future)
+        threading.Thread(target=self._follow, args=(spec, job, future), daemon=True, name=f"run {spec.out}").start()
         return future
 
-    def _follow(self, spec, future: Future) -> None:
+    def _follow(self, spec, job: dict, future: Future) -> None:
+        """In a thread of the driver: follow the run to its end; whatever happens, its future ends too."""
+        try:
+            future.set_result(self._train(spec, job))
+        except BaseException as err:
+            future.set_exception(err)
+
+    def _train(self, spec, job: dict) -> dict:
         errors = self._ray.exceptions
+        died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
+                errors.OutOfMemoryError)  # the worker process or its machine went away under the run
         for attempt in range(self.retries + 1):
-            stream = self._stream.remote(train_elsewhere, pack(spec))
+            if self._closing:
+                raise ClusterError(f"the run for {spec.out} was not sent: the executor is shut down")
+            stream = self._stream.remote(train_elsewhere, job)
             self._refs.append(stream)
             try:
                 for ref in stream:
                     item = self._ray.get(ref)
-                    if "checkpoint" in item:
-                        keep_checkpoint(spec, item["checkpoint"])
-                    else:
-                        future.set_result(item)
-                        return
+                    if "files" in item:
+                        return item
+                    keep_checkpoint(spec, item["checkpoint"])
                 raise ClusterError(f"the run for {spec.out} ended on the cluster without sending its files")
-            except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run gives it
-                future.set_exception(err.as_instanceof_cause())
-                return
-            except errors.RayError as err:  # its worker process or machine died: send it again
-                if attempt == self.retries or self._closing:
-                    future.set_exception(err)
-                    return
-            except BaseException as err:
-                future.set_exception(err)
-                return
+            except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run raises it
+                raise err.as_instanceof_cause() from None
+            except died:
+                if attempt == self.retries:
+                    raise
+                job = pack(spec)  # again, with the latest checkpoint that came back
+            except BaseException:  # e.g. another process holds the folder's lock: the run stops too
+                self._ray.cancel(stream, force=True)
+                raise
+        raise AssertionError("unreachable: the last attempt returns or raises")
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """Stop sending runs; ``cancel_futures``: stop the runs in flight too, else (``wait``) let them finish."""
         self._closing = True
         if cancel_futures:
             for ref in self._refs:
                 self._ray.cancel(ref, force=True)
+        elif wait:
+            concurrent.futures.wait(self._futures)
         self._refs.clear()
         if self._own and self._ray.is_initialized():
             self._ray.shutdown()

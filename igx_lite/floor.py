@@ -16,9 +16,9 @@ very multiplies take alone, one after another, at the speed this machine runs th
    which the machine runs slower (a shared machine has them) slows both alike; each round gives a ratio
    step / floor, and the median and quartiles of the rounds' ratios are the result.
 4. Where the rest goes: one more profile of the step splits its time into the multiplies and every
-   other operator. Most other operators stream a 1 MB activation (4 agents x 1,024 transitions x 64
-   units of float32) through memory, so this machine's copy bandwidth on 1 MB tensors that are not in
-   cache is measured beside it.
+   other operator. Most other operators stream a 1 MiB activation (4 agents x 1,024 transitions x 64
+   units of float32) through memory, so this machine's copy bandwidth on 1 MiB tensors that are no longer
+   in cache (64 of them copied in turn) is measured beside it.
 
 The floor is this machine's and this torch's: the ratio, not the milliseconds, carries to another machine,
 and even the ratio depends on how fast the machine multiplies against how fast it moves memory.
@@ -151,8 +151,8 @@ def where_time_goes(step, calls: int = 2 * TARGET_EVERY_CALLS, top: int = 4) -> 
 
 
 def copy_bandwidth(megabytes: float = 1.0, buffers: int = 64) -> float:
-    """GB/s of ``copy_`` from ``buffers`` distinct tensors of ``megabytes`` each (read and write counted),
-    best of 5: the speed of a pass over an activation that is no longer in cache."""
+    """GB/s of ``copy_`` from ``buffers`` distinct tensors of ``megabytes`` MiB each, in turn (read and write
+    counted), best of 5: the speed of a pass over an activation that is no longer in cache."""
     n = int(megabytes * 2**20 / 4)
     sources, target = [torch.randn(n) for _ in range(buffers)], torch.empty(n)
     best = float("inf")
@@ -198,7 +198,9 @@ def format_floor(record: dict) -> str:
     first = next(iter(record["methods"].values()))
     lines = [f"the learning work of one step of the per-step regime (a batch of {first['batch']} drawn, the "
              f"update, targets every {TARGET_EVERY_CALLS}th step), torch {record['torch']}, "
-             f"{record['threads']} thread(s), {machine()}; median of {first['rounds']} rounds",
+             f"{record['threads']} thread(s), {machine()}",
+             f"  {first['rounds']} alternating rounds: step / floor is the median of the rounds' ratios, with their "
+             "quartiles; floor and step, the medians of their own times",
              f"  {'method':8s} {'GFLOP':>6s} {'matmuls':>8s} {'floor ms':>9s} {'step ms':>8s} {'step / floor':>12s} "
              f"{'(quartiles)':>13s} {'GFLOP/s at the floor':>21s}"]
     for method, r in record["methods"].items():
@@ -211,6 +213,6 @@ def format_floor(record: dict) -> str:
         others = ", ".join(f"{name} {share:.0%}" for name, share in where["others"])
         lines.append(f"  {method}, profiled: multiplies {where['matmul_share']:.0%} of the step's operator time; "
                      f"then {others}")
-    lines.append(f"  this machine copies 1 MB tensors that are not in cache at {record['copy_gb_per_s']:.1f} GB/s "
+    lines.append(f"  this machine copies 64 distinct 1 MiB tensors in turn at {record['copy_gb_per_s']:.1f} GB/s "
                  f"(read and write): {2 * 2**20 / record['copy_gb_per_s'] / 1e6:.2f} ms per pass over one activation")
     return "\n".join(lines)

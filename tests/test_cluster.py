@@ -180,8 +180,14 @@ def test_checkpoints_come_back_as_a_run_trains_so_it_goes_on_from_the_latest_whe
 
     out = tmp_path / "worker_killed"  # the run is sent again, from the checkpoint that came back, in the same sweep
     process = drive(cluster, config, out)
-    wait_for(lambda: (out / "checkpoint.pt").exists() and running_tasks(), process, "a checkpoint on the driver's disk")
-    os.kill(running_tasks()[0], signal.SIGKILL)
+    tasks = []
+
+    def back_and_running() -> bool:  # a checkpoint is on the driver's disk, and the run still trains
+        tasks[:] = running_tasks()
+        return (out / "checkpoint.pt").exists() and bool(tasks)
+
+    wait_for(back_and_running, process, "a checkpoint on the driver's disk")
+    os.kill(tasks[0], signal.SIGKILL)
     finish(process)
 
     out = tmp_path / "driver_killed"  # the next call resumes from the checkpoint that came back
@@ -197,6 +203,22 @@ def test_checkpoints_come_back_as_a_run_trains_so_it_goes_on_from_the_latest_whe
         assert summary["resumed_at_episode"] and summary["resumed_at_episode"] % 4 == 0, out  # from a checkpoint
         assert reproduced(compare_runs(tmp_path / "whole", out)), out
         assert not (out / "checkpoint.pt").exists()
+
+
+def test_a_run_that_fails_on_its_worker_raises_its_own_error_and_one_that_cannot_travel_is_refused(cluster, tmp_path):
+    """Neither hangs the sweep: the run's own error (here a corrupt checkpoint, found on the worker) comes back as
+    itself, not as a dead worker to retry; a config naming an absolute input file stops before anything is sent."""
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    process = drive(cluster, small_run("maddpg"), broken)
+    output, _ = process.communicate(timeout=120)
+    assert process.returncode != 0 and "CheckpointError" in output, output
+    absolute = small_run("maddpg", prey="frozen", prey_model=str(Path(PREY_MODEL).resolve()))
+    process = drive(cluster, absolute, tmp_path / "absolute")
+    output, _ = process.communicate(timeout=120)
+    assert process.returncode != 0 and "is an absolute path" in output, output
+    assert not (tmp_path / "absolute").exists() or not any((tmp_path / "absolute").iterdir())
 
 
 def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_the_repository(tmp_path, monkeypatch):

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from igx_lite.floor import _op, bench_floor, best_seconds, flops_of, format_floor, learning_step, matmuls_of
+from igx_lite.floor import _op, _tensor, bench_floor, best_seconds, flops_of, format_floor, learning_step, matmuls_of
 
 
 def matmul_flops(name, shapes):
@@ -25,8 +25,11 @@ def test_one_multiply_is_found_counted_and_timed_with_its_own_strides():
     # the timed multiply reads inputs laid out as the step's: the transposed view, and a stride-0 broadcast
     assert best_seconds(_op(name, shapes, strides), repeats=2, inner=3) > 0
     broadcast = matmuls_of(lambda: torch.bmm(torch.randn(1, 8, 3).expand(4, -1, -1), torch.randn(4, 3, 2)), calls=1)
-    (_, _, strides), = broadcast
+    (_, shapes, strides), = broadcast
     assert strides[0] == (0, 3, 1)
+    generator = torch.Generator().manual_seed(0)
+    for shape, stride in [*zip(shapes, strides), ((4, 32, 16), (16 * 32, 1, 32))]:
+        assert _tensor(shape, stride, generator).stride() == stride  # laid out as in the step
 
 
 def test_the_floor_covers_every_multiply_of_a_learning_step():

@@ -4,8 +4,8 @@ The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so th
 the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the archive's
 and the policy cells' colour maps and the prey's green, in the amounts that the default layout's views draw
 them. The viewer's own welcome page, without a recording, holds none of them (checked by hand: 0 orange,
-0 viridis and 0 green pixels, and 466 magma-like ones in its dark text, against about 8,800 in the views;
-the recording's last frame: 535 orange, 1,472 viridis, 28 green).
+0 viridis and 0 green pixels, and 127 magma-like ones in its dark text; the recording's last frame: 535
+orange, 1,472 viridis, 2,751 magma, 28 green).
 
 Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
 the test is skipped and says so, except where ``IGX_REQUIRE_BROWSER=1`` (``.ci/run`` sets it): there a
@@ -47,9 +47,10 @@ def colormap_colors(name: str, low: float = 0.0, n: int = 41) -> list:
 
 ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 15),
           "archive cells": (colormap_colors(ARCHIVE_COLORMAP), 700),
-          "policy cells": (colormap_colors(POLICY_COLORMAP, low=0.05), 3000)}
+          "policy cells": (colormap_colors(POLICY_COLORMAP, low=0.1), 1500)}
 """What -> (its colours, the fewest pixels of them that show the view is drawn; a detached cell is about
-5 x 5 pixels, the prey a disc of a few pixels in each arena view). The agents' name labels are off in these
+5 x 5 pixels, the prey a disc of a few pixels in each arena view; the policy cells' map from 0.1 up, where
+it is no longer near the viewer's own dark greys). The agents' name labels are off in these
 small views, and the predators are not checked: at the frame the viewer ends on (the last), they are outside
 the arena views, and a few pixels each in the zoomed-out archive views."""
 
