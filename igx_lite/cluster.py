@@ -73,7 +73,8 @@ def pack(spec) -> dict:
             raise ClusterError(f"{name} is an absolute path: a run on a cluster reads the files its config "
                                "names relative to the repository (they are shipped to the worker)")
         inputs[name] = input_path(name).read_bytes()
-    return {"config": spec.config, "command": spec.command, "folder": read_folder(spec.out, skip=(".lock",)),
+    return {"config": spec.config, "command": spec.command, "out": str(spec.out),  # the run's folder here, for messages
+            "folder": read_folder(spec.out, skip=(".lock",)),
             "inputs": inputs}
 
 
@@ -116,7 +117,7 @@ def train_elsewhere(job: dict):
                 sent = latest
                 yield {"checkpoint": data}
         if failed:
-            raise failed[0]
+            raise _named_for_driver(failed[0], out, job["out"])
         yield {"files": read_folder(out, skip=KEPT_OUT), "host": platform.node()}
     finally:
         if previous is None:
@@ -124,6 +125,18 @@ def train_elsewhere(job: dict):
         else:
             os.environ[INPUTS_VARIABLE] = previous
         shutil.rmtree(root, ignore_errors=True)
+
+
+def _named_for_driver(err: BaseException, here: Path, there: str) -> BaseException:
+    """The run's error, its message naming the driver's run folder ``there`` instead of this worker's temporary
+    ``here`` (the kit's errors take one message; any other error is left as it is)."""
+    message = str(err)
+    if len(err.args) != 1 or str(here) not in message:
+        return err
+    try:
+        return type(err)(message.replace(str(here), there))
+    except Exception:  # an error type that is not built from its message alone
+        return err
 
 
 def _identity(path: Path):
@@ -261,7 +274,7 @@ class RayExecutor(Executor):
                     keep_checkpoint(spec, item["checkpoint"])
                 raise ClusterError(f"the run for {spec.out} ended on the cluster without sending its files")
             except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run raises it
-                raise err.as_instanceof_cause() from None
+                raise err.cause from None
             except died:
                 if attempt == self.retries:
                     raise

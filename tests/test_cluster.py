@@ -207,13 +207,14 @@ def test_checkpoints_come_back_as_a_run_trains_so_it_goes_on_from_the_latest_whe
 
 def test_a_run_that_fails_on_its_worker_raises_its_own_error_and_one_that_cannot_travel_is_refused(cluster, tmp_path):
     """Neither hangs the sweep: the run's own error (here a corrupt checkpoint, found on the worker) comes back as
-    itself, not as a dead worker to retry; a config naming an absolute input file stops before anything is sent."""
+    itself, naming the driver's folder, not as a dead worker to retry; a config naming an absolute input file
+    stops before anything is sent."""
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "checkpoint.pt").write_bytes(b"not a checkpoint")
     process = drive(cluster, small_run("maddpg"), broken)
     output, _ = process.communicate(timeout=120)
-    assert process.returncode != 0 and "CheckpointError" in output, output
+    assert process.returncode != 0 and f"CheckpointError: {broken / 'checkpoint.pt'} is not a readable" in output, output
     absolute = small_run("maddpg", prey="frozen", prey_model=str(Path(PREY_MODEL).resolve()))
     process = drive(cluster, absolute, tmp_path / "absolute")
     output, _ = process.communicate(timeout=120)
