@@ -240,9 +240,10 @@ class RayExecutor(Executor):
         return ref.future()
 
     def submit_run(self, spec) -> Future:
-        """Train ``spec`` (a :class:`igx_lite.runner.RunSpec`) on the cluster: a Future of the files that
-        :func:`unpack` writes. Meanwhile the run's checkpoints are written into ``spec.out`` as they come
-        back, and a run whose worker or machine died is sent again from the latest, ``retries`` times."""
+        """Train ``spec`` (a :class:`igx_lite.runner.RunSpec`) on the cluster into ``spec.out`` here: its
+        checkpoints as they come back, its files once it finished (:func:`unpack`); the Future ends then,
+        with the machine that ran it. A run whose worker or machine died is sent again from its latest
+        checkpoint, ``retries`` times."""
         job = pack(spec)  # a run that cannot travel is refused here, at once
         future = Future()
         future.set_running_or_notify_cancel()
@@ -257,7 +258,7 @@ class RayExecutor(Executor):
         except BaseException as err:
             future.set_exception(err)
 
-    def _train(self, spec, job: dict) -> dict:
+    def _train(self, spec, job: dict) -> str:
         errors = self._ray.exceptions
         died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
                 errors.OutOfMemoryError)  # the worker process or its machine went away under the run
@@ -270,7 +271,8 @@ class RayExecutor(Executor):
                 for ref in stream:
                     item = self._ray.get(ref)
                     if "files" in item:
-                        return item
+                        unpack(spec, item)
+                        return item["host"]
                     keep_checkpoint(spec, item["checkpoint"])
                 raise ClusterError(f"the run for {spec.out} ended on the cluster without sending its files")
             except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run raises it

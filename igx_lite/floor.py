@@ -36,8 +36,8 @@ from collections import Counter
 import torch
 from tqdm.auto import tqdm
 
-MATMULS = ("aten::bmm", "aten::baddbmm", "aten::mm", "aten::addmm")
-"""The profiler's names of the matrix multiplies a learning step runs."""
+MATMULS = {"aten::bmm": torch.bmm, "aten::baddbmm": torch.baddbmm, "aten::mm": torch.mm, "aten::addmm": torch.addmm}
+"""The profiler's names of the matrix multiplies a learning step runs, and the functions that run them."""
 
 TARGET_EVERY_CALLS = 10
 """Calls of the step that cover one full cycle of the per-step regime (targets every 10th step)."""
@@ -92,13 +92,19 @@ def _shapes(values) -> tuple:
     return tuple(tuple(v) for v in values)
 
 
-def matmuls_of(step, calls: int = TARGET_EVERY_CALLS) -> Counter:
-    """(operator, input shapes, input strides) -> how many times one call of ``step`` runs it."""
+def _profile(step, calls: int, record_shapes: bool = False):
+    """``calls`` calls of ``step`` under ``torch.profiler`` (CPU operators), quietly."""
     from torch.profiler import ProfilerActivity, profile
 
-    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU], record_shapes=record_shapes) as prof:
         for _ in range(calls):
             step()
+    return prof
+
+
+def matmuls_of(step, calls: int = TARGET_EVERY_CALLS) -> Counter:
+    """(operator, input shapes, input strides) -> how many times one call of ``step`` runs it."""
+    prof = _profile(step, calls, record_shapes=True)
     counts = Counter()
     for event in prof.events():
         if event.name in MATMULS:
@@ -112,14 +118,11 @@ def _tensor(shape: tuple, stride: tuple, generator: torch.Generator) -> torch.Te
     return torch.randn(extent, generator=generator).as_strided(shape, stride)
 
 
-def _op(name: str, shapes: tuple, strides: tuple | None = None):
-    """The multiply ``name`` on random inputs of ``shapes`` (its tensor arguments), laid out with
-    ``strides`` (contiguous when None)."""
+def _op(name: str, shapes: tuple, strides: tuple):
+    """The multiply ``name`` on random inputs of ``shapes`` (its tensor arguments), laid out with ``strides``."""
     generator = torch.Generator().manual_seed(0)
-    strides = strides or [torch.empty(s).stride() if len(s) else () for s in shapes]
     tensors = [_tensor(tuple(s), tuple(st), generator) for s, st in zip(shapes, strides) if len(s)]
-    function = {"aten::bmm": torch.bmm, "aten::baddbmm": torch.baddbmm, "aten::mm": torch.mm,
-                "aten::addmm": torch.addmm}[name]
+    function = MATMULS[name]
     return lambda: function(*tensors[:3])
 
 
@@ -135,11 +138,7 @@ def flops_of(step) -> int:
 def where_time_goes(step, calls: int = 2 * TARGET_EVERY_CALLS, top: int = 4) -> dict:
     """The profiled step's own time split: the share of its multiplies, and the ``top`` other operators'
     shares (self time, as fractions of all operators' self time)."""
-    from torch.profiler import ProfilerActivity, profile
-
-    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU]) as prof:
-        for _ in range(calls):
-            step()
+    prof = _profile(step, calls)
     self_times = Counter()
     for event in prof.key_averages():
         if event.key.startswith("aten::"):

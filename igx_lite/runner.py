@@ -5,8 +5,8 @@ skipped; unfinished ones (a checkpoint) resume where they stopped; the rest
 start. Runs go to a pool of worker processes (torch limited to one thread each:
 on 2 cores that was faster than threads). The executor is a parameter: an executor
 whose workers do not share this disk (``shares_files = False``: a Ray cluster,
-:mod:`igx_lite.cluster`) takes each run whole (``submit_run``) and returns its files,
-which are written here. Pool workers end with the process that started them
+:mod:`igx_lite.cluster`) takes each run whole (``submit_run``) and writes the files
+that come back into the run's folder here. Pool workers end with the process that started them
 (:func:`die_with_parent`): a killed sweep leaves no process behind.
 """
 
@@ -25,7 +25,6 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from igx_lite.cluster import unpack
 from igx_lite.files import read_json
 from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
 from igx_lite.train_config import TrainConfig
@@ -96,14 +95,12 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
                                        initializer=die_with_parent, initargs=(os.getpid(),))
     elsewhere = not getattr(executor, "shares_files", True)  # its workers see none of this disk
     try:
-        if elsewhere:
-            futures = {executor.submit_run(s): s for s in todo}
+        if elsewhere:  # the executor writes each run's files here as they come back
+            futures = [executor.submit_run(s) for s in todo]
         else:
-            futures = {executor.submit(_run_one, s): s for s in todo}
+            futures = [executor.submit(_run_one, s) for s in todo]
         for future in as_completed(futures):
-            result = future.result()  # a failed run stops the sweep with its error; finished runs stay
-            if elsewhere:
-                unpack(futures[future], result)
+            future.result()  # a failed run stops the sweep with its error; finished runs stay
             bar.update(1)
             left = sum(not f.done() for f in futures)
             bar.set_postfix(running=min(left, workers), waiting=max(left - workers, 0), refresh=False)
