@@ -34,6 +34,7 @@ import os
 import platform
 import shutil
 import socket
+import sys
 import tempfile
 import threading
 from concurrent.futures import Executor, Future
@@ -183,6 +184,38 @@ def check_reachable(address: str, seconds: float = 5.0) -> None:
         raise ConnectionError(f"nothing answers at {address}: {err.strerror or err}") from None
 
 
+TOKEN_FILE = Path("~/.ray/auth_token")
+"""Where ``ray get-auth-token --generate`` writes a machine's token, and where Ray looks last."""
+
+
+def token_source() -> str:
+    """Where Ray takes this machine's cluster token from, in Ray's own order: the variable ``RAY_AUTH_TOKEN``
+    (the token itself), the file ``RAY_AUTH_TOKEN_PATH`` names, or ``~/.ray/auth_token`` (which a local
+    cluster creates when it is missing)."""
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return "the variable RAY_AUTH_TOKEN"
+    if os.environ.get("RAY_AUTH_TOKEN_PATH"):
+        return os.environ["RAY_AUTH_TOKEN_PATH"] + " (RAY_AUTH_TOKEN_PATH)"
+    return str(TOKEN_FILE.expanduser())
+
+
+def has_token() -> bool:
+    """Whether this machine holds a token where Ray looks for one (:func:`token_source`)."""
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return True
+    path = Path(os.environ.get("RAY_AUTH_TOKEN_PATH") or TOKEN_FILE.expanduser())
+    return path.is_file() and path.stat().st_size > 0
+
+
+def refused(address: str) -> str:
+    """What to do when the cluster at ``address`` refused this machine's token, or its lack of one."""
+    what = (f"its token ({token_source()}) is not the cluster's" if has_token()
+            else f"it has no token ({token_source()} is missing)")
+    return (f"the Ray cluster at --address {address} refused this machine: {what}. Copy the head's token "
+            f"(`ray get-auth-token` on the head prints it) to {TOKEN_FILE} here, or to a file that "
+            "RAY_AUTH_TOKEN_PATH names")
+
+
 def _call(fn, *args, **kwargs):
     """A Ray task: call ``fn`` on a worker (Ray names the worker process ``ray::_call`` meanwhile)."""
     return fn(*args, **kwargs)
@@ -214,10 +247,13 @@ class RayExecutor(Executor):
                            include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
             try:
                 if address == "local":
+                    print(f"a local Ray cluster; its token: {token_source()}", file=sys.stderr)
                     ray.init(num_cpus=workers, **options)
                 else:
                     check_reachable(address)
                     ray.init(address=address, **options)
+            except ray.exceptions.AuthenticationError:
+                raise ClusterError(refused(address)) from None
             except (ConnectionError, ValueError, RuntimeError) as err:
                 raise ClusterError(f"no Ray cluster at --address {address} ({type(err).__name__}: {err}). Start one "
                                    "with `ray start --head` (then --address auto), name its head as HOST:PORT, or "

@@ -13,6 +13,7 @@ import platform
 import subprocess
 import tempfile
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 TEMPORARY_SUFFIX = ".tmp"
@@ -31,10 +32,11 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # reading the umask means setting it; put it back at once
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], None] | None = None) -> Path:
     """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``.
 
-    A crash leaves either the old file or the new one, never a partial one.
+    A crash leaves either the old file or the new one, never a partial one. ``check(tmp)``, if given, reads
+    the written temporary file back before it takes the name; whatever it raises stops the write.
     """
     path = Path(path)
     try:
@@ -49,6 +51,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             os.fsync(f.fileno())
         if os.path.getsize(tmp) != len(data):  # checked before it takes the final name
             raise OSError(f"{os.path.getsize(tmp)} of {len(data)} bytes written")
+        if check is not None:
+            check(Path(tmp))
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone
         os.replace(tmp, path)
     except OSError as err:
@@ -147,6 +151,7 @@ def git_commit() -> str:
 def provenance(command: list[str] | str, **extra: Any) -> dict[str, Any]:
     """Where a result came from: command, commit, machine, date, versions."""
     import numpy
+    import torch
 
     if not isinstance(command, str):
         command = " ".join(command)
@@ -157,6 +162,7 @@ def provenance(command: list[str] | str, **extra: Any) -> dict[str, Any]:
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "numpy": numpy.__version__,
+        "torch": torch.__version__,
     }
     info.update(extra)
     return info

@@ -74,12 +74,19 @@ class ICMConfig:
         for name in ("beta", "eta", "lr", "grad_clip"):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a finite number")
-        for name in ("eta", "lr", "grad_clip"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")
+        for name, largest in RANGES.items():  # legal floats, but ones no run can learn with, are refused here
+            if not 0 < getattr(self, name) <= largest:
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected 0 < {name} <= {largest:g}")
         if self.reward_clip is not None and not 0 < self.reward_clip <= FLOAT32_MAX:
             raise ConfigError(f"reward_clip = {self.reward_clip!r} is not allowed: "
                               f"expected 0 < reward_clip <= {FLOAT32_MAX:.4g}, or None")
+
+
+RANGES = {"eta": 1e3, "lr": 1.0, "grad_clip": 1e6}
+"""The largest value each of these may take (each must be > 0). ``eta`` up to 1,000: intrinsic rewards a
+thousand times the prediction error (the kit's presets use 0.01 and 0.3; public ports 0.01 to 5); beyond
+that, and for a learning rate above 1, a value is a typo (``1e30``) that would stop a run only once its
+numbers were no longer finite."""
 
 
 class NonFiniteError(FloatingPointError):

@@ -76,15 +76,23 @@ class MADDPGConfig:
         for name in ("lr_actor", "lr_critic", "grad_clip", "actor_logit_reg", "gamma", "tau"):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a finite number")
-        for name in ("lr_actor", "lr_critic", "grad_clip"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected a number > 0")
+        for name, largest in RANGES.items():  # legal floats, but ones no run can learn with, are refused here
+            if not 0 < getattr(self, name) <= largest:
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected 0 < {name} <= {largest:g}")
         for name in ("gamma", "tau"):
             if not 0 < getattr(self, name) <= 1:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected 0 < {name} <= 1")
-        if self.actor_logit_reg < 0:
-            raise ConfigError(f"actor_logit_reg = {self.actor_logit_reg!r} is not allowed: expected >= 0")
+        if not 0 <= self.actor_logit_reg <= MAX_LOGIT_REG:
+            raise ConfigError(f"actor_logit_reg = {self.actor_logit_reg!r} is not allowed: "
+                              f"expected 0 <= actor_logit_reg <= {MAX_LOGIT_REG:g}")
 
+
+RANGES = {"lr_actor": 1.0, "lr_critic": 1.0, "grad_clip": 1e6}
+"""The largest value each of these may take (each must be > 0): a learning rate above 1, or a clip that
+clips nothing, is a typo (``1e30``) long before it is an experiment, and would stop a run only once its
+numbers were no longer finite."""
+MAX_LOGIT_REG = 1e3
+"""The largest ``actor_logit_reg``: a thousand times the logits' own loss scale."""
 
 PRESETS = {
     "default": MADDPGConfig(),

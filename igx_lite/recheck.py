@@ -7,6 +7,13 @@ compare. What must be the same: every metric but the wall-time column, the test 
 summary, the step counts and, where the folder keeps one, every tensor and value of ``model.pt`` (its
 bytes may differ where Python's pickle shares equal strings differently). What may differ: the
 wall times and the provenance (the code may be at another commit: that is what is being checked).
+
+Bit-identity holds on the same CPU and library build only: another CPU model rounds some sums in another
+order, the last bits differ from the first update on, and a few hundred updates later the run is another
+run. So the table first says whether each run was trained on a machine like this one (:func:`build`), and
+for every run that differs, where it first departs (the first metrics row and field) and how far apart
+its endpoint (catches per test episode) came out. Across machines, per-seed numbers are not reproducible;
+an experiment's conclusions, as distributions over seeds, should be.
 """
 
 from __future__ import annotations
@@ -24,6 +31,32 @@ SAME_KEYS = ("test", "exploration", "env_steps", "explore_steps", "updates")
 """The summary's entries a retrained run must reproduce exactly."""
 WALL_TIME = "seconds"
 """The metrics column that is the wall clock, not a result."""
+ENDPOINT = "contacts_per_episode"
+"""The test result compared for size where a run differs: catches (contacts) per test episode."""
+
+
+def build(provenance: dict) -> dict:
+    """What of a run's provenance decides its last bits: the CPU model and the library versions (a run
+    trained before the kit recorded torch's version has none)."""
+    return {"cpu": provenance["machine"]["cpu"], "python": provenance.get("python"),
+            "numpy": provenance.get("numpy"), "torch": provenance.get("torch")}
+
+
+def same_build(a: dict, b: dict) -> bool:
+    """Two builds (:func:`build`) that must give the same bits: every part both record is equal."""
+    return all(a[k] == b[k] for k in a if a[k] is not None and b[k] is not None)
+
+
+def first_difference(a: list[dict], b: list[dict]) -> dict | None:
+    """The first metrics row (by episode) and field in which ``b`` departs from ``a``, or None."""
+    for row_a, row_b in zip(a, b):
+        for field in row_a:
+            if row_a[field] != row_b.get(field):
+                return {"episode": row_a.get("episode"), "field": field, "committed": row_a[field],
+                        "retrained": row_b.get(field)}
+    if len(a) != len(b):
+        return {"episode": None, "field": "rows", "committed": len(a), "retrained": len(b)}
+    return None
 
 
 def same_values(a, b) -> bool:
@@ -46,8 +79,12 @@ def compare_runs(committed: Path, retrained: Path) -> dict:
         "run": str(committed),
         "trained_at": a["provenance"]["commit"],
         "retrained_at": b["provenance"]["commit"],
+        "trained_on": build(a["provenance"]),
         "retrained_on": f"{b['provenance']['machine']['cpu']}, {b['provenance']['machine']['cores']} cores, "
                         f"{b['provenance']['date'][:10]}",
+        "same_build": same_build(build(a["provenance"]), build(b["provenance"])),
+        "first_difference": first_difference(*rows),
+        "endpoint": [s["test"].get(ENDPOINT) for s in (a, b)],
         "metrics": rows[0] == rows[1],
         "summary": all(a.get(k) == b.get(k) for k in SAME_KEYS),
         "model": same_values(*(torch.load(f / MODEL, weights_only=True) for f in (committed, retrained))) if kept else None,
@@ -77,13 +114,37 @@ def recheck(folders: list[str | Path], scratch: str | Path | None = None, worker
 def format_recheck(results: list[dict]) -> str:
     """One line per run: where it was trained, and whether each part came out the same."""
     word = {True: "same", False: "DIFFERENT", None: "not kept"}
-    lines = [f"{'run':40s} {'trained at':14s} {'metrics':9s} {'results':9s} {'model.pt':9s}"]
+    lines = []
+    elsewhere = [r for r in results if not r["same_build"]]
+    if elsewhere:
+        builds = sorted({", ".join(f"{k} {v}" for k, v in r["trained_on"].items() if v) for r in elsewhere})
+        lines += [f"note: {len(elsewhere)} of {len(results)} runs were trained on another machine or library build "
+                  f"({'; '.join(builds)}) than this one ({results[0]['retrained_on']}).",
+                  "      Runs are bit-identical only on the same CPU and build, so DIFFERENT is expected for them; "
+                  "compare the experiment's distributions over seeds instead.", ""]
+    lines.append(f"{'run':40s} {'trained at':14s} {'metrics':9s} {'results':9s} {'model.pt':9s}")
     for r in results:
         lines.append(f"{r['run']:40s} {r['trained_at'][:7] + ('+dirty' if r['trained_at'].endswith('+dirty') else ''):14s} "
-                     f"{word[r['metrics']]:9s} {word[r['summary']]:9s} {word[r['model']]:9s}".rstrip())
+                     f"{word[r['metrics']]:9s} {word[r['summary']]:9s} {word[r['model']]:9s}".rstrip()
+                     + ("" if r["same_build"] else "  (another machine)"))
+        if not reproduced(r):
+            lines.append("    " + departure(r))
     bad = sum(not reproduced(r) for r in results)
     commits = sorted({r["retrained_at"] for r in results})
     machines = sorted({r["retrained_on"] for r in results})
     lines.append(f"{len(results) - bad} of {len(results)} runs reproduced exactly, retrained at {', '.join(commits)} "
                  f"on {'; '.join(machines)}")
     return "\n".join(lines)
+
+
+def departure(result: dict) -> str:
+    """Where a run that differs first departs, and how far apart its endpoint came out."""
+    first = result["first_difference"]
+    where = ("metrics the same" if first is None else
+             f"first departs at episode {first['episode']:.0f}, {first['field']}: {first['committed']} against "
+             f"{first['retrained']}" if first["field"] != "rows" else
+             f"metrics hold {first['committed']} rows against {first['retrained']}")
+    committed, retrained = result["endpoint"]
+    if committed is None or retrained is None:
+        return where
+    return f"{where}; {ENDPOINT}: {committed:g} committed, {retrained:g} retrained ({retrained - committed:+.4g})"

@@ -42,7 +42,6 @@ shows the stored y, the game's y negated.
 from __future__ import annotations
 
 import os
-import uuid
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -51,9 +50,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from igx_lite import palette
+from igx_lite.files import atomic_write_bytes
 from igx_lite.env import Scene
 from igx_lite.palette import PREDATOR_COLORS, PREY_COLORS
-from igx_lite.recording_checks import (check_traces, episode_numbers, episode_starts, fsync, verify_recording,
+from igx_lite.recording_checks import (check_traces, episode_numbers, episode_starts, verify_recording,
                                        write_error)
 from igx_lite.recording_layers import (
     CELL_CLASSES,
@@ -192,32 +192,27 @@ def write_episodes(
     episode_ids = episode_numbers(traces, episodes)
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Beside the result (os.replace cannot cross file systems), unique per writer;
-    # rerun creates it, so it gets the usual permissions.
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
+    # rerun writes into memory, never to the disk: its file writer runs on a thread of its own that only logs a
+    # failed write, and under a full disk or `ulimit -f` it could leave the flush waiting for ever. The bytes
+    # then go to disk as every result of the kit does (atomic_write_bytes: a clear error, the previous file
+    # kept), read back before they take the file's name.
+    rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
     try:
-        rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
-        try:
-            keys = _series_keys(traces)
-            if default_blueprint is None:
-                default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
-            rec.save(tmp, default_blueprint=default_blueprint)  # before logging anything
-            log_scene(rec, scene, keys)
-            for trace, start, episode in zip(traces, starts, episode_ids):
-                log_episode(rec, scene, trace, start, episode)
-            log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
-            rec.flush()
-        except RuntimeError as err:  # rerun's file writer stopped, e.g. on a full disk
-            raise write_error(path, err) from None
-        finally:
-            rec.disconnect()  # closes the file
-        fsync(tmp)  # on disk before it takes the final name, in case the machine goes down
-        verify_recording(tmp, path)  # rerun writes on its own thread and only logs a failed write
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        keys = _series_keys(traces)
+        if default_blueprint is None:
+            default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
+        stream = rec.binary_stream()
+        rec.set_sinks(stream, default_blueprint=default_blueprint)  # before logging anything
+        log_scene(rec, scene, keys)
+        for trace, start, episode in zip(traces, starts, episode_ids):
+            log_episode(rec, scene, trace, start, episode)
+        log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
+        data = stream.read(flush=True)
+    except RuntimeError as err:  # rerun could not encode the recording
+        raise write_error(path, err) from None
+    finally:
+        rec.disconnect()
+    atomic_write_bytes(path, data or b"", check=lambda tmp: verify_recording(tmp, path))
     return path
 
 

@@ -3,7 +3,6 @@ message each), and the recording it wrote, read back before it is renamed into p
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -35,11 +34,6 @@ def write_error(path: Path, why) -> Exception:
 
     kept = "the previous file is kept" if path.exists() else "nothing was written"
     return WriteError(f"writing {path} failed ({why}); {kept}")
-
-
-def fsync(path: Path) -> None:
-    with open(path, "rb") as f:
-        os.fsync(f.fileno())
 
 
 # ---------------------------------------------------------------------------

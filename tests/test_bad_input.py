@@ -77,6 +77,22 @@ def test_every_train_option_with_an_odd_value_is_refused_with_one_message_before
             assert_one_message(code, err, names=(option, field, field.replace("icm_", "")))
 
 
+@pytest.mark.parametrize("option, message", [
+    ("--lr-actor", "lr_actor = 1e+30 is not allowed: expected 0 < lr_actor <= 1"),
+    ("--lr-critic", "lr_critic = 1e+30 is not allowed: expected 0 < lr_critic <= 1"),
+    ("--grad-clip", "grad_clip = 1e+30 is not allowed: expected 0 < grad_clip <= 1e+06"),
+    ("--actor-logit-reg", "actor_logit_reg = 1e+30 is not allowed: expected 0 <= actor_logit_reg <= 1000"),
+    ("--eta", "eta = 1e+30 is not allowed: expected 0 < eta <= 1000"),
+    ("--icm-lr", "lr = 1e+30 is not allowed: expected 0 < lr <= 1"),
+])
+def test_a_legal_but_absurd_float_is_refused_with_its_range_before_training(option, message, tmp_path, capsys,
+                                                                             monkeypatch):
+    monkeypatch.setattr(Trainer, "train", lambda self, **kw: (_ for _ in ()).throw(Started()))
+    code, err = run_main(["train", "--out", str(tmp_path / "run"), *SMALL_ARGS, "--method", "icm", option, "1e30"], capsys)
+    assert_one_message(code, err, names=(message,))
+    assert not (tmp_path / "run").exists()
+
+
 def test_every_reproduce_option_with_an_odd_value_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
     import igx_lite.experiments
     import igx_lite.reproduce
@@ -198,7 +214,8 @@ game = TagGame(GameConfig(max_steps=100))
 still = lambda obs: [0] * game.n_agents
 path = write_episodes(Path(sys.argv[1]) / "e.rrd", game.scene(), [play_episode(game, still, 0)])
 previous = path.read_bytes()
-resource.setrlimit(resource.RLIMIT_FSIZE, (len(previous) + 20_000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+limit = {"small": 300, "larger": len(previous) + 20_000}[sys.argv[2]]  # bytes: below and above the old file
+resource.setrlimit(resource.RLIMIT_FSIZE, (limit, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
 try:
     write_episodes(path, game.scene(), [play_episode(game, still, seed) for seed in range(5)])
     print("written")
@@ -245,8 +262,10 @@ def test_a_recording_that_does_not_read_back_is_not_renamed_into_place(tmp_path,
 
 
 def test_a_run_whose_networks_become_non_finite_stops_naming_where(tmp_path):
+    config = small_run()
+    object.__setattr__(config.maddpg, "lr_actor", 1e308)  # past MADDPGConfig's own range check, to reach the guard
     with pytest.raises(NonFiniteError, match="lr_actor"):
-        train_run(small_run(maddpg={"lr_actor": 1e308}), tmp_path / "run", progress=False)
+        train_run(config, tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "summary.json").exists()
 
 
@@ -288,16 +307,67 @@ run_all([RunSpec(config, Path({str(tmp_path / 'run')!r}))], workers=1, progress=
                 p.kill()
 
 
-def test_a_recording_too_large_for_the_disk_keeps_the_previous_one_and_says_so(tmp_path):
-    """``ulimit -f`` while rerun writes a recording (on its own thread): an error naming the file, the
-    previous recording untouched, no temporary left, and no hang (the child has CHILD_SECONDS)."""
+@pytest.mark.parametrize("attempt", range(3))
+@pytest.mark.parametrize("limit", ["small", "larger"])
+def test_a_recording_too_large_for_the_disk_keeps_the_previous_one_and_says_so(tmp_path, limit, attempt):
+    """``ulimit -f`` while a recording is written: an error naming the file, the previous recording untouched,
+    no temporary left, and no hang (the child has CHILD_SECONDS). When rerun wrote the file itself, on a thread
+    of its own, its flush hung in about 1 of 4 tries at the small limit; three tries of each catch that."""
     import subprocess
     import sys
 
     root = Path(__file__).resolve().parent.parent
-    done = subprocess.run([sys.executable, "-c", FAILED_RECORDING, str(tmp_path)], capture_output=True, text=True,
-                          cwd=root, timeout=CHILD_SECONDS)
+    done = subprocess.run([sys.executable, "-c", FAILED_RECORDING, str(tmp_path), limit], capture_output=True,
+                          text=True, cwd=root, timeout=CHILD_SECONDS)
     assert done.returncode == 0, done.stderr
-    assert "e.rrd failed" in done.stdout and "the previous file is kept" in done.stdout, done.stdout
+    assert "e.rrd failed (File too large)" in done.stdout and "the previous file is kept" in done.stdout, done.stdout
     assert done.stdout.rstrip().endswith("kept")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.rrd"]
+
+
+FULL_DISK = """
+import json, sys
+from pathlib import Path
+from igx_lite.env import GameConfig, TagGame
+from igx_lite.files import WriteError, atomic_write_json
+from igx_lite.recording import write_episodes
+from igx_lite.rollout import play_episode
+
+folder = Path(sys.argv[1])
+game = TagGame(GameConfig(max_steps=100))
+still = lambda obs: [0] * game.n_agents
+small = write_episodes(folder / "e.rrd", game.scene(), [play_episode(game, still, 0)]).read_bytes()
+atomic_write_json(folder / "r.json", {"small": 1})
+for write in (lambda: write_episodes(folder / "e.rrd", game.scene(), [play_episode(game, still, s) for s in range(40)]),
+              lambda: atomic_write_json(folder / "r.json", {"large": "x" * 1_000_000})):
+    try:
+        write()
+        print("written")
+    except WriteError as err:
+        print(err)
+kept = (folder / "e.rrd").read_bytes() == small and json.loads((folder / "r.json").read_text()) == {"small": 1}
+print("kept" if kept else "changed", *sorted(p.name for p in folder.iterdir()))
+"""
+
+
+def test_a_full_disk_stops_a_recording_and_a_json_write_with_one_error_each(tmp_path):
+    """The whole disk full (a 400 kB tmpfs, mounted in a user and mount namespace of the child's own): the
+    recording and the JSON file each fail with an error naming the file, the previous files are kept, nothing
+    else is left, and nothing hangs."""
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("unshare") is None or subprocess.run(["unshare", "-rm", "true"]).returncode:
+        pytest.skip("a full disk is made with `unshare -rm` (util-linux, user namespaces), not available here")
+    root = Path(__file__).resolve().parent.parent
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    done = subprocess.run(["unshare", "-rm", "sh", "-c", 'mount -t tmpfs -o size=400k tmpfs "$1" && shift && exec "$@"',
+                           "sh", str(disk), sys.executable, "-c", FULL_DISK, str(disk)],
+                          capture_output=True, text=True, cwd=root, timeout=CHILD_SECONDS)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == f"writing {disk / 'e.rrd'} failed (No space left on device); the previous file is kept", lines
+    assert lines[1] == f"writing {disk / 'r.json'} failed (No space left on device); the previous file is kept", lines
+    assert lines[2] == "kept e.rrd r.json", lines

@@ -62,35 +62,95 @@ def pool_sweep(tmp_path_factory):
     return out
 
 
+@dataclasses.dataclass
+class Cluster:
+    """A running cluster: its head's address, the environment of a driver on the head (its home holds the
+    token), and each node's Ray folder (logs, sockets)."""
+
+    address: str
+    env: dict
+    temps: list
+
+
+def start_node(args: list[str], env: dict, temp: str) -> subprocess.Popen:
+    """``ray start ... --block`` with its own Ray folder, its output kept there to show if it fails."""
+    log = open(Path(temp) / "start.log", "w")
+    return subprocess.Popen([str(RAY), "start", "--block", f"--temp-dir={temp}", "--num-cpus=1", "--disable-usage-stats",
+                             *args], stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+
+
+def last_lines(temp: str, n: int = 15) -> str:
+    return "\n".join((Path(temp) / "start.log").read_text(errors="replace").splitlines()[-n:])
+
+
+def alive_nodes(address: str, env: dict) -> int:
+    done = subprocess.run([str(RAY), "status", f"--address={address}"], capture_output=True, text=True, env=env)
+    if done.returncode:
+        return 0
+    active = done.stdout.split("Active:", 1)[-1].split("Pending:", 1)[0]
+    return active.count("node_")
+
+
+def machine_env(home: Path, **extra: str) -> dict:
+    """This process's environment as on another machine: a new, empty home, and no token but ``extra``'s."""
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH_TOKEN")}
+    return {**env, "HOME": str(home), **extra}
+
+
 @pytest.fixture(scope="module")
-def cluster():
-    """A Ray head with 2 CPUs on this machine (``ray start --head --block``), stopped after the module."""
+def cluster(tmp_path_factory):
+    """The README's cluster steps on this machine, with nothing taken from this machine's home: a head and one
+    more node of 1 CPU each, each a "machine" of its own (its own home and Ray folder).
+
+    1. The head makes the cluster's token: ``ray get-auth-token --generate`` writes ``~/.ray/auth_token`` in
+       the head's (new, empty) home.
+    2. The token is copied to the other node, into a file that ``RAY_AUTH_TOKEN_PATH`` names there.
+    3. ``ray start --head``, then ``ray start --address HEAD``.
+    4. Drivers run on the head, with the head's home (:func:`sweep`, :func:`drive`).
+    5. Both nodes are stopped after the module, and their homes, tokens and Ray folders removed.
+    """
+    root = tmp_path_factory.mktemp("machines")
+    head_env = machine_env(root / "head")
+    node_env = machine_env(root / "node", RAY_AUTH_TOKEN_PATH=str(root / "node" / "cluster_token"))
+    subprocess.run([str(RAY), "get-auth-token", "--generate"], env=head_env, check=True, capture_output=True)
+    shutil.copy(root / "head" / ".ray" / "auth_token", root / "node" / "cluster_token")
     port = free_port()
-    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths have a length limit
-    head = subprocess.Popen([str(RAY), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
-                             f"--temp-dir={temp}", "--include-dashboard=false", "--disable-usage-stats"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     address = f"127.0.0.1:{port}"
+    temps = [tempfile.mkdtemp(prefix="ray", dir="/tmp") for _ in range(2)]  # short: Ray's socket paths have a limit
+    nodes = [start_node(["--head", f"--port={port}", "--include-dashboard=false"], head_env, temps[0])]
     try:
-        deadline = time.monotonic() + 120
-        while subprocess.run([str(RAY), "status", f"--address={address}"], capture_output=True).returncode:
-            assert head.poll() is None and time.monotonic() < deadline, "the Ray head did not start"
-            time.sleep(1)
-        yield address
+        for wanted, env, temp in ((1, head_env, temps[0]), (2, node_env, temps[1])):
+            if wanted == 2:
+                nodes.append(start_node([f"--address={address}"], node_env, temp))
+            deadline = time.monotonic() + 120
+            while alive_nodes(address, head_env) < wanted:
+                assert nodes[-1].poll() is None and time.monotonic() < deadline, \
+                    f"Ray node {wanted} did not start; its last lines:\n{last_lines(temp)}"
+                time.sleep(1)
+        yield Cluster(address, head_env, temps)
     finally:
-        os.killpg(head.pid, signal.SIGTERM)  # the head and every process it started
-        try:
-            head.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            os.killpg(head.pid, signal.SIGKILL)
-        shutil.rmtree(temp, ignore_errors=True)  # the cluster's logs and sockets
+        for node in reversed(nodes):
+            os.killpg(node.pid, signal.SIGTERM)  # the node and every process it started
+            try:
+                node.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                os.killpg(node.pid, signal.SIGKILL)
+        for temp in temps:
+            shutil.rmtree(temp, ignore_errors=True)  # the cluster's logs and sockets
+        shutil.rmtree(root, ignore_errors=True)  # the homes and the token
 
 
-def sweep(address: str, out: Path) -> subprocess.Popen:
-    """``reproduce exp4 --smoke`` on the cluster, as a user types it, in the background."""
+def ran_runs(temp: str) -> bool:
+    """Whether the node whose Ray folder is ``temp`` ran a run (a worker log names the task ``_stream``)."""
+    return any("_stream" in log.read_text(errors="replace") for log in Path(temp).glob("session_latest/logs/worker-*"))
+
+
+def sweep(cluster: Cluster, out: Path) -> subprocess.Popen:
+    """``reproduce exp4 --smoke`` on the cluster, as a user types it on the head, in the background."""
     return subprocess.Popen([sys.executable, "-m", "igx_lite", "reproduce", "exp4", "--smoke", "--executor", "ray",
-                             "--address", address, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             "--address", cluster.address, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=cluster.env)
 
 
 def finish(process: subprocess.Popen) -> str:
@@ -114,6 +174,7 @@ def running_tasks() -> list[int]:
 def test_a_sweep_on_a_ray_cluster_writes_the_process_pools_files_bit_for_bit(cluster, pool_sweep, tmp_path):
     output = finish(sweep(cluster, tmp_path))
     assert "10 to train" in output and "primary:" in output
+    assert all(ran_runs(temp) for temp in cluster.temps), "a sweep on two nodes ran runs on only one"
     assert_same_runs(pool_sweep, tmp_path)
     summary = json.loads((run_folders(tmp_path)[0] / "summary.json").read_text())
     assert summary["provenance"]["machine"]["host"] == os.uname().nodename  # the machine that ran it
@@ -157,10 +218,10 @@ finally:
 """
 
 
-def drive(address: str, config, out: Path) -> subprocess.Popen:
-    """A driver that trains the one run ``config`` into ``out`` on the cluster, in the background."""
-    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(config.to_dict()), address, str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def drive(cluster: Cluster, config, out: Path) -> subprocess.Popen:
+    """A driver on the head that trains the one run ``config`` into ``out`` on the cluster, in the background."""
+    return subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(config.to_dict()), cluster.address, str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=cluster.env)
 
 
 def wait_for(condition, process: subprocess.Popen, what: str) -> None:
@@ -258,3 +319,18 @@ def test_a_cluster_that_is_not_there_is_one_clear_error(options, message, tmp_pa
     done = subprocess.run([sys.executable, "-m", "igx_lite", "reproduce", "exp4", "--smoke", "--out", str(tmp_path), *options],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_driver_without_the_clusters_token_is_told_where_it_goes(cluster, tmp_path):
+    """A machine with no token, and one with a wrong token: one line naming the fix, no traceback."""
+    wrong = tmp_path / "wrong_token"
+    wrong.write_text("0" * 64)
+    for env, what in ((machine_env(tmp_path / "none"), "it has no token"),
+                      (machine_env(tmp_path / "other", RAY_AUTH_TOKEN_PATH=str(wrong)), "is not the cluster's")):
+        done = subprocess.run([sys.executable, "-m", "igx_lite", "reproduce", "exp4", "--smoke", "--executor", "ray",
+                               "--address", cluster.address, "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=120, env=env)
+        assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+        message = [line for line in done.stderr.splitlines() if "igx_lite: error" in line]
+        assert len(message) == 1 and what in message[0] and "RAY_AUTH_TOKEN_PATH" in message[0], done.stderr
+        assert not (tmp_path / "out" / "exp4").exists()

@@ -34,9 +34,31 @@ def test_a_finished_run_retrained_from_its_summary_is_the_same_and_a_changed_one
                            "--out", str(tmp_path / "scratch2")], capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr
     lines = done.stdout.splitlines()
+    assert not lines[0].startswith("note:")  # trained and retrained on this machine
     assert lines[1].split()[2:5] == ["DIFFERENT", "same", "DIFFERENT"]  # a: metrics, results, model
-    assert lines[2].split()[2:5] == ["same", "DIFFERENT", "same"]  # b
+    assert lines[2].startswith("    first departs at episode 4, ")  # the second evaluation (every 2 episodes)
+    assert lines[3].split()[2:5] == ["same", "DIFFERENT", "same"]  # b
+    committed = summary["test"]["contacts_per_episode"]
+    assert lines[4] == (f"    metrics the same; contacts_per_episode: {committed:g} committed, "
+                        f"{committed - 0.01:g} retrained ({-0.01:+.4g})"), lines[4]
     assert "0 of 2 runs reproduced exactly" in done.stdout
+
+
+def test_a_run_trained_on_another_machine_is_said_to_be_so_up_front(tmp_path):
+    """A run whose provenance names another CPU: the table says so before it says DIFFERENT."""
+    from igx_lite.recheck import compare_runs
+
+    train_run(small_run("maddpg", seed=4), tmp_path / "a", progress=False)
+    train_run(small_run("maddpg", seed=5), tmp_path / "b", progress=False)  # another seed: another run
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    summary["provenance"]["machine"]["cpu"] = "Some Other CPU"
+    (tmp_path / "a" / "summary.json").write_text(json.dumps(summary))
+    result = compare_runs(tmp_path / "a", tmp_path / "b")
+    assert not result["same_build"] and not reproduced(result)
+    lines = format_recheck([result]).splitlines()
+    assert lines[0].startswith("note: 1 of 1 runs were trained on another machine or library build (cpu Some Other CPU")
+    assert "DIFFERENT is expected" in lines[1] and lines[4].endswith("(another machine)")
+    assert lines[5].startswith("    first departs at episode 2, ")
 
 
 def test_a_folder_without_a_finished_run_is_one_clear_error(tmp_path):
