@@ -30,7 +30,7 @@ notebooks: $(STAMP)
 		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
 			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
 	done
-	$(BIN)/python -c "from igx_lite.report_exp4 import write_readme_block; write_readme_block('README.md', 'data')"
+	$(BIN)/python -c "from igx_lite.experiments.exp4_report import write_readme_block; write_readme_block('README.md', 'data')"
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks/

@@ -3,16 +3,70 @@
 A checkpoint holds plain data only (tensors, numbers, strings, lists, dicts):
 networks, optimisers, replay buffer, generator states, counters and metrics.
 Loading never runs pickled code.
+
+Saving atomically means: into a temporary file beside the checkpoint, then renamed over it, so that a
+run killed mid-write leaves the previous checkpoint, never half of a new one (:func:`atomic_write_bytes`;
+every file the kit writes goes through it). A failed write is a :class:`WriteError` that names the file.
 """
 
 from __future__ import annotations
 
 import io
+import os
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
-from igx_lite.files import atomic_write_bytes
+TEMPORARY_SUFFIX = ".tmp"
+"""Temporary files are ``.<name>.<random>.tmp`` beside their final name (:func:`atomic_write_bytes`)."""
+
+
+class FileError(RuntimeError):
+    """A file or folder that cannot be read or written as it is; the message says which and what to do."""
+
+
+class WriteError(FileError):
+    """A write that failed (disk full, file too large, no permission); the previous file is kept."""
+
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)  # reading the umask means setting it; put it back at once
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], None] | None = None) -> Path:
+    """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``.
+
+    A crash leaves either the old file or the new one, never a partial one. ``check(tmp)``, if given, reads
+    the written temporary file back before it takes the name; whatever it raises stops the write.
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX)
+    except OSError as err:
+        raise WriteError(f"cannot write {path}: {err.strerror or err}") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if os.path.getsize(tmp) != len(data):  # checked before it takes the final name
+            raise OSError(f"{os.path.getsize(tmp)} of {len(data)} bytes written")
+        if check is not None:
+            check(Path(tmp))
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone
+        os.replace(tmp, path)
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        raise WriteError(f"writing {path} failed ({err.strerror or err}); "
+                         f"{'the previous file is kept' if path.exists() else 'nothing was written'}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
 
 FORMAT, VERSION = "igx_lite-checkpoint", 1
 

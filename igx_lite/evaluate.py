@@ -31,15 +31,31 @@ def play_mixed(game: TagGame, learner: MADDPG | None, seeds, random_agents: np.n
     return np.array(returns)
 
 
-def role_stats(returns: np.ndarray, n_predators: int) -> dict:
-    """Contacts per episode and the prey's boundary penalty, from episode returns (one prey or more)."""
+def role_returns(returns: np.ndarray, n_predators: int) -> dict[str, np.ndarray]:
+    """Per episode, by role, from episode returns (episodes, n_agents): the one place that counts catches.
+
+    Every predator gets +10 per predator-prey contact (so predator 0's return counts them all), the prey
+    pays 10 per contact plus its boundary penalty (so what it paid beyond the contacts is the penalty).
+    ``prey`` is the mean return over prey; ``prey_boundary_penalty`` every prey's penalty, together.
+    """
     predator = returns[:, 0]
     return {
-        "contacts_per_episode": float((predator / CATCH_REWARD).mean()),
-        "episodes_with_a_catch": float((predator > 0).mean()),
-        "prey_boundary_penalty": float((-returns[:, n_predators:].sum(axis=1) - predator).mean()),
-        "prey_return": float(returns[:, n_predators:].mean(axis=1).mean()),  # mean over prey, as elsewhere
-        "predator_return": float(predator.mean()),
+        "prey": returns[:, n_predators:].mean(axis=1),
+        "predator_each": predator,
+        "contacts_per_episode": predator / CATCH_REWARD,
+        "prey_boundary_penalty": -returns[:, n_predators:].sum(axis=1) - predator,
+    }
+
+
+def role_stats(returns: np.ndarray, n_predators: int) -> dict:
+    """Means over episodes of :func:`role_returns`, and the share of episodes with a catch."""
+    r = role_returns(returns, n_predators)
+    return {
+        "contacts_per_episode": float(r["contacts_per_episode"].mean()),
+        "episodes_with_a_catch": float((r["contacts_per_episode"] > 0).mean()),
+        "prey_boundary_penalty": float(r["prey_boundary_penalty"].mean()),
+        "prey_return": float(r["prey"].mean()),
+        "predator_return": float(r["predator_each"].mean()),
     }
 
 

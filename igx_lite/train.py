@@ -27,19 +27,16 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from igx_lite.budget import check_fits
 from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, TagGame
 from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
+from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, TagGame
 from igx_lite.evader import FrozenPolicy, evader_actions
 from igx_lite.goexplore import GoExplore
 from igx_lite.icm import ICM, NonFiniteError
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
-# The run's configuration lives in its own module; its names are re-exported here, where notebooks look.
-from igx_lite.train_config import (CURIOUS, EVAL_SEED, EXPLORING, MAX_SEED, METHODS, PREY, ROOT, input_path,  # noqa: F401
-                                   TEST_ACTIONS, TEST_SEED, TrainConfig)
+from igx_lite.train_config import CURIOUS, EVAL_SEED, EXPLORING, TEST_ACTIONS, TEST_SEED, TrainConfig, input_path
 
 CHECKED_STATS = ("critic_loss", "actor_loss", "critic_grad_norm", "actor_grad_norm")
 """What every MADDPG update returns that must be finite: once one is not, the networks are lost."""
@@ -49,7 +46,6 @@ class Trainer:
     """Holds a run's state, so that it can stop at a checkpoint and go on exactly."""
 
     def __init__(self, config: TrainConfig) -> None:
-        check_fits(config)  # memory and threads, before anything is allocated
         torch.set_num_threads(config.threads)
         self.config = config
         self.game = TagGame(config.game)
@@ -169,7 +165,7 @@ class Trainer:
             self.explore_steps += phase["steps"]
             if phase["steps"]:
                 self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])
-        # What the episode did, for views such as igx_lite.training_recording (not checkpointed).
+        # What the episode did, for views such as igx_lite.viz.training_recording (not checkpointed).
         self.last_episode = {"seed": seed, "global_step": start, "actions": actions, "positions": positions,
                              "rewards": np.array(step_rewards), "phase": phase}
         return total

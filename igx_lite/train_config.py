@@ -30,7 +30,7 @@ TEST_ACTIONS = ("greedy", "sampled")
 PREY = ("learned", "evader", "frozen")
 ROOT = Path(__file__).resolve().parent.parent  # the repository: relative prey_model paths start here
 INPUTS_VARIABLE = "IGX_INPUTS"
-"""Where a run executed away from the repository (on a Ray worker, :mod:`igx_lite.cluster`) finds the
+"""Where a run executed away from the repository (on a Ray worker, :mod:`igx_lite.lab.cluster`) finds the
 files its config names: the driver ships them into this folder under their relative paths."""
 
 

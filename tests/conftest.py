@@ -40,7 +40,7 @@ def metrics_without_time(path):
 def kill_run(config, out, monkeypatch, die_at: int = 4) -> None:
     """Train ``config`` into ``out`` and kill it at the start of episode ``die_at + 1`` (after the checkpoint
     at episode ``die_at``): the folder then holds an unfinished run."""
-    from igx_lite.runs import train_run
+    from igx_lite.lab.run_folder import train_run
     from igx_lite.train import Trainer
 
     original = Trainer.run_episode
@@ -58,7 +58,7 @@ def kill_run(config, out, monkeypatch, die_at: int = 4) -> None:
 
 def assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at: int = 4):
     """Kill a run in episode ``die_at + 1`` (after a checkpoint), resume it, and compare with ``tmp_path/whole``."""
-    from igx_lite.runs import train_run
+    from igx_lite.lab.run_folder import train_run
 
     whole = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
     kill_run(config, tmp_path / "killed", monkeypatch, die_at)
@@ -72,7 +72,7 @@ def small_run(method: str = "maddpg", seed: int = 0, **changes):
     """A training run small enough for tests: 6 episodes of 20 steps, an update every 5 steps."""
     from igx_lite.env import GameConfig
     from igx_lite.maddpg import MADDPGConfig
-    from igx_lite.train import TrainConfig
+    from igx_lite.train_config import TrainConfig
 
     maddpg = MADDPGConfig(**{"hidden": 16, "batch_size": 32, "warmup": 40, "update_every": 5, **changes.pop("maddpg", {})})
     return TrainConfig(method=method, episodes=6, seed=seed, game=GameConfig(max_steps=20), eval_every=2,

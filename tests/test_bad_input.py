@@ -9,12 +9,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from igx_lite.__main__ import build_parser, main
-from igx_lite.checkpoint import FORMAT, VERSION
-from igx_lite.files import WriteError
+from igx_lite.checkpoint import FORMAT, VERSION, WriteError
 from igx_lite.icm import NonFiniteError
-from igx_lite.locks import folder_lock
-from igx_lite.runs import train_run
+from igx_lite.lab.cli import build_parser, main
+from igx_lite.lab.files import folder_lock
+from igx_lite.lab.run_folder import train_run
 from igx_lite.train import Trainer
 
 from conftest import small_run
@@ -94,12 +93,12 @@ def test_a_legal_but_absurd_float_is_refused_with_its_range_before_training(opti
 
 
 def test_every_reproduce_option_with_an_odd_value_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
-    import igx_lite.experiments
-    import igx_lite.reproduce
+    import igx_lite.experiments.paper
+    import igx_lite.experiments.sweeps
 
     start = lambda *a, **kw: (_ for _ in ()).throw(Started())  # noqa: E731
-    monkeypatch.setattr(igx_lite.reproduce, "run_all", start)
-    monkeypatch.setattr(igx_lite.experiments, "reproduce_baselines", start)
+    monkeypatch.setattr(igx_lite.experiments.sweeps, "run_all", start)
+    monkeypatch.setattr(igx_lite.experiments.paper, "reproduce_baselines", start)
     for option, integer in numeric_options("reproduce").items():
         if option == "--out":
             continue
@@ -161,9 +160,9 @@ def test_temporaries_left_by_a_killed_write_are_removed_on_resume(finished, tmp_
 
 
 def test_a_damaged_results_file_stops_reproduce_before_any_run(tmp_path, capsys, monkeypatch):
-    import igx_lite.reproduce
+    import igx_lite.experiments.sweeps
 
-    monkeypatch.setattr(igx_lite.reproduce, "run_all", lambda *a, **kw: pytest.fail("trained"))
+    monkeypatch.setattr(igx_lite.experiments.sweeps, "run_all", lambda *a, **kw: pytest.fail("trained"))
     (tmp_path / "default").mkdir()
     for content in (b"{trunc", b"[]", json.dumps({"seeds": 2, "smoke": True, "groups": 5}).encode()):
         (tmp_path / "default" / "results.json").write_bytes(content)
@@ -181,9 +180,9 @@ def test_a_second_writer_into_a_run_folder_is_refused_naming_the_lock(tmp_path, 
 
 
 def test_a_second_sweep_into_a_results_folder_is_refused(tmp_path, capsys, monkeypatch):
-    import igx_lite.reproduce
+    import igx_lite.experiments.sweeps
 
-    monkeypatch.setattr(igx_lite.reproduce, "run_all", lambda *a, **kw: pytest.fail("trained"))
+    monkeypatch.setattr(igx_lite.experiments.sweeps, "run_all", lambda *a, **kw: pytest.fail("trained"))
     with folder_lock(tmp_path / "default", "reproduce"):
         code, err = run_main(["reproduce", "exp2", "--smoke", "--seeds", "1", "--out", str(tmp_path)], capsys)
     assert_one_message(code, err, names=("being written by another process",))
@@ -192,7 +191,8 @@ def test_a_second_sweep_into_a_results_folder_is_refused(tmp_path, capsys, monke
 FAILED_WRITE = """
 import json, resource, sys
 from pathlib import Path
-from igx_lite.files import WriteError, atomic_write_json
+from igx_lite.checkpoint import WriteError
+from igx_lite.lab.files import atomic_write_json
 
 path = atomic_write_json(Path(sys.argv[1]) / "r.json", {"small": 1})
 resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))  # ulimit -f
@@ -205,10 +205,10 @@ except WriteError as err:
 FAILED_RECORDING = """
 import resource, sys
 from pathlib import Path
+from igx_lite.checkpoint import WriteError
 from igx_lite.env import GameConfig, TagGame
-from igx_lite.files import WriteError
-from igx_lite.recording import write_episodes
 from igx_lite.rollout import play_episode
+from igx_lite.viz.recording import write_episodes
 
 game = TagGame(GameConfig(max_steps=100))
 still = lambda obs: [0] * game.n_agents
@@ -242,7 +242,7 @@ def test_a_failed_write_keeps_the_previous_file_and_says_so(tmp_path):
 
 
 def test_a_recording_that_does_not_read_back_is_not_renamed_into_place(tmp_path, monkeypatch):
-    import igx_lite.recording as recording
+    import igx_lite.viz.recording as recording
     from igx_lite.env import GameConfig, TagGame
     from igx_lite.rollout import play_episode
 
@@ -280,10 +280,10 @@ def test_a_sweep_killed_outright_leaves_no_worker_behind(tmp_path):
 
     script = f"""
 from pathlib import Path
-from igx_lite.runner import RunSpec, run_all
-from igx_lite.train import TrainConfig
 from igx_lite.env import GameConfig
+from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.maddpg import MADDPGConfig
+from igx_lite.train_config import TrainConfig
 config = TrainConfig(episodes=100_000 - 1, game=GameConfig(max_steps=20), eval_every=50, checkpoint_every=50,
                      maddpg=MADDPGConfig(hidden=8, batch_size=16, warmup=16))
 run_all([RunSpec(config, Path({str(tmp_path / 'run')!r}))], workers=1, progress=False)
@@ -328,10 +328,11 @@ def test_a_recording_too_large_for_the_disk_keeps_the_previous_one_and_says_so(t
 FULL_DISK = """
 import json, sys
 from pathlib import Path
+from igx_lite.checkpoint import WriteError
 from igx_lite.env import GameConfig, TagGame
-from igx_lite.files import WriteError, atomic_write_json
-from igx_lite.recording import write_episodes
+from igx_lite.lab.files import atomic_write_json
 from igx_lite.rollout import play_episode
+from igx_lite.viz.recording import write_episodes
 
 folder = Path(sys.argv[1])
 game = TagGame(GameConfig(max_steps=100))

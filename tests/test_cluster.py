@@ -1,4 +1,4 @@
-"""Sweeps on a Ray cluster (igx_lite.cluster): a real local cluster, started here, no mock.
+"""Sweeps on a Ray cluster (igx_lite.lab.cluster): a real local cluster, started here, no mock.
 
 The runs of a cluster share no files with the driver: they travel as data and are written on the
 driver. What must hold: the same files as the process pool writes, bit for bit (but the wall times and
@@ -21,12 +21,12 @@ from pathlib import Path
 import pytest
 from conftest import kill_run, metrics_without_time, small_run
 
-from igx_lite.cluster import pack, train_elsewhere, unpack
-from igx_lite.experiment4 import PREY_MODEL, reproduce_exp4
-from igx_lite.recheck import compare_runs, reproduced
-from igx_lite.runner import RunSpec
-from igx_lite.runs import train_run
-from igx_lite.viewer import free_port
+from igx_lite.experiments.exp4 import PREY_MODEL, reproduce_exp4
+from igx_lite.lab.cluster import pack, train_elsewhere, unpack
+from igx_lite.lab.recheck import compare_runs, reproduced
+from igx_lite.lab.run_folder import train_run
+from igx_lite.lab.sweep import RunSpec
+from igx_lite.viz.viewer import free_port
 
 RAY = Path(sys.executable).with_name("ray")
 SWEEP_LIMIT = 300
@@ -206,8 +206,8 @@ def test_a_worker_killed_mid_run_and_a_driver_killed_mid_sweep_leave_the_same_re
 DRIVER = """
 import json, sys
 from pathlib import Path
-from igx_lite.cluster import RayExecutor
-from igx_lite.runner import RunSpec, run_all
+from igx_lite.lab.cluster import RayExecutor
+from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.train_config import TrainConfig
 
 executor = RayExecutor(sys.argv[2])
@@ -287,7 +287,7 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     """No Ray here: what travels. The frozen prey's model is read from the shipped copy (the repository is
     hidden), a checkpoint the driver holds is resumed on the worker to the uninterrupted numbers, and the
     worker's new checkpoints come back before its files."""
-    import igx_lite.cluster
+    import igx_lite.lab.cluster
     import igx_lite.train_config
 
     config = small_run("maddpg", seed=5, prey="frozen", prey_model=PREY_MODEL)
@@ -298,7 +298,7 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     job = pack(spec)
     assert set(job["folder"]) == {"checkpoint.pt", "metrics.csv"} and set(job["inputs"]) == {PREY_MODEL}
     monkeypatch.setattr(igx_lite.train_config, "ROOT", tmp_path / "no_repository")
-    monkeypatch.setattr(igx_lite.cluster, "STREAM_POLL_SECONDS", 0.001)
+    monkeypatch.setattr(igx_lite.lab.cluster, "STREAM_POLL_SECONDS", 0.001)
     *checkpoints, result = train_elsewhere(job)
     assert checkpoints and all(set(c) == {"checkpoint"} for c in checkpoints)  # streamed back as they were written
     assert set(result["files"]) == {"metrics.csv", "model.pt", "summary.json"}

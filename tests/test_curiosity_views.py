@@ -4,11 +4,11 @@ import numpy as np
 import torch
 from rerun.chunk import RrdReader
 
-from igx_lite.curiosity import curiosity_map, play_with_curiosity
 from igx_lite.env import N_ACTIONS, GameConfig, TagGame
 from igx_lite.icm import ICM, ICMConfig
 from igx_lite.maddpg import MADDPG, MADDPGConfig
-from igx_lite.recording import write_episodes
+from igx_lite.viz.curiosity_maps import curiosity_map, play_with_curiosity
+from igx_lite.viz.recording import write_episodes
 
 
 def test_a_curiosity_map_is_the_mean_intrinsic_reward_of_one_step_from_each_cell():

@@ -6,8 +6,8 @@ import torch
 from igx_lite.env import TagGame
 from igx_lite.evader import evader_actions
 from igx_lite.goexplore import GoExploreConfig
+from igx_lite.lab.run_folder import MODEL, load_model, train_run
 from igx_lite.maddpg import MADDPG, MADDPGConfig
-from igx_lite.runs import MODEL, load_model, train_run
 from igx_lite.train import Trainer
 from conftest import small_run
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch import nn
 
-from igx_lite import exercises, solutions
+from igx_lite.course import exercises, solutions
 from igx_lite.maddpg import gumbel_max_onehot, gumbel_noise, gumbel_softmax
 
 

@@ -5,8 +5,9 @@ import json
 import numpy as np
 
 from igx_lite.evader import FrozenPolicy
-from igx_lite.experiment4 import ARMS, PREY_MODEL, arm_config, first_reliable_catch, reproduce_exp4
-from igx_lite.train import ROOT, Trainer
+from igx_lite.experiments.exp4 import ARMS, PREY_MODEL, arm_config, first_reliable_catch, reproduce_exp4
+from igx_lite.train import Trainer
+from igx_lite.train_config import ROOT
 
 
 def test_every_arm_trains_only_the_predators_against_the_same_frozen_prey():

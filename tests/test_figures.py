@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from igx_lite.palette import METHOD_COLORS, agent_colors, method_color, method_of, role_names
-from igx_lite.plots import smooth
-from igx_lite.statistics import curve_band
+from igx_lite.experiments.figures import smooth
+from igx_lite.experiments.statistics import curve_band
+from igx_lite.viz.palette import METHOD_COLORS, agent_colors, method_color, method_of, role_names
 
 
 def test_every_label_of_the_experiments_has_its_methods_colour_and_variants_a_shade_of_it():
-    from igx_lite.experiment4 import ARMS
-    from igx_lite.experiments import EXPERIMENTS
+    from igx_lite.experiments.exp4 import ARMS
+    from igx_lite.experiments.paper import EXPERIMENTS
 
     labels = {label for e in EXPERIMENTS.values() for label in e.columns} | {arm.label for arm in ARMS}
     for label in labels:

@@ -5,7 +5,8 @@ import math
 import pytest
 import torch
 
-from igx_lite.floor import _op, _tensor, bench_floor, best_seconds, flops_of, format_floor, learning_step, matmuls_of
+from igx_lite.lab.floor import (_op, _tensor, bench_floor, best_seconds, flops_of, format_floor, learning_step,
+                                matmuls_of)
 
 
 def matmul_flops(name, shapes):

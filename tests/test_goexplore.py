@@ -5,9 +5,9 @@ import pytest
 
 from igx_lite.env import ConfigError, GameConfig, TagGame
 from igx_lite.goexplore import Archive, GoExplore, GoExploreConfig, cells_of
+from igx_lite.lab.run_folder import train_run
 from igx_lite.replay import ReplayBuffer
 from igx_lite.rollout import play_episode, random_policy, replay
-from igx_lite.runs import train_run
 from conftest import assert_a_killed_run_resumes_exactly, small_run
 
 from igx_lite.train import Trainer

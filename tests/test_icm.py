@@ -6,8 +6,8 @@ import torch
 
 from igx_lite.env import N_ACTIONS, ConfigError, GameConfig, TagGame
 from igx_lite.icm import ICM, ICMConfig, NonFiniteError
+from igx_lite.lab.run_folder import train_run
 from igx_lite.rollout import random_policy
-from igx_lite.runs import train_run
 from conftest import assert_a_killed_run_resumes_exactly, small_run
 
 from igx_lite.train import Trainer

@@ -8,12 +8,13 @@ import torch
 
 from igx_lite.diagnostics import ExplorationStats, intrinsic_ratio
 from igx_lite.env import ConfigError, GameConfig, TagGame
-from igx_lite.experiments import LIVE_GOEXPLORE, LIVE_ICM, group_config, group_regime
+from igx_lite.experiments.paper import LIVE_GOEXPLORE, LIVE_ICM, group_config, group_regime
 from igx_lite.goexplore import GoExplore, GoExploreConfig, inside_arena
 from igx_lite.icm import ICM, ICMConfig
+from igx_lite.lab.run_folder import TEST_SETTINGS, evaluate_settings, train_run
 from igx_lite.replay import ReplayBuffer
-from igx_lite.runs import TEST_SETTINGS, evaluate_settings, train_run
-from igx_lite.train import TEST_SEED, Trainer
+from igx_lite.train import Trainer
+from igx_lite.train_config import TEST_SEED
 from conftest import assert_a_killed_run_resumes_exactly, small_run
 from test_icm import OBS_DIMS, game_transitions
 
@@ -163,7 +164,7 @@ def test_a_finished_run_is_tested_in_every_setting_once(tmp_path):
 
 
 def test_the_command_line_takes_the_live_preset_and_the_test_setting(tmp_path):
-    from igx_lite.__main__ import main
+    from igx_lite.lab.cli import main
 
     out = tmp_path / "r"
     assert main(["train", "--method", "igx", "--preset", "live", "--episodes", "4", "--steps", "20", "--warmup", "40",
@@ -178,7 +179,7 @@ def test_the_command_line_takes_the_live_preset_and_the_test_setting(tmp_path):
 
 # -- the pilot that chose the live curiosity scale ---------------------------------------------
 def test_the_pilot_chooses_the_eta_nearest_the_bands_middle_on_a_log_scale():
-    from igx_lite.pilot import choose_eta
+    from igx_lite.experiments.pilot import choose_eta
 
     band = (0.1, 1.0)  # middle: 0.316
     assert choose_eta({0.01: [0.01, 0.02], 0.1: [0.1, 0.12], 0.3: [0.3, 0.35], 1.0: [1.1, 0.9]}, band) == 0.3
@@ -187,7 +188,7 @@ def test_the_pilot_chooses_the_eta_nearest_the_bands_middle_on_a_log_scale():
 
 
 def test_a_smoke_pilot_trains_every_candidate_and_records_its_ratios(tmp_path):
-    from igx_lite.pilot import PILOT_ETAS, PILOT_SEEDS, reproduce_pilot
+    from igx_lite.experiments.pilot import PILOT_ETAS, PILOT_SEEDS, reproduce_pilot
 
     record = reproduce_pilot(out=tmp_path, workers=1, smoke=True, progress=False)
     assert set(record["ratios"]) == {str(eta) for eta in PILOT_ETAS}
@@ -198,7 +199,7 @@ def test_a_smoke_pilot_trains_every_candidate_and_records_its_ratios(tmp_path):
 def test_the_committed_pilot_chose_the_eta_the_live_preset_uses():
     from pathlib import Path
 
-    from igx_lite.experiments import LIVE_ETA
+    from igx_lite.experiments.paper import LIVE_ETA
 
     path = Path(__file__).resolve().parent.parent / "data" / "live_pilot" / "pilot.json"
     if not path.exists():
@@ -211,7 +212,7 @@ def test_the_committed_pilot_chose_the_eta_the_live_preset_uses():
 def test_the_smallest_detectable_difference_has_the_asked_power_and_shrinks_with_more_seeds():
     from scipy import stats
 
-    from igx_lite.statistics import compare_seeds, power_two_sample, smallest_detectable_difference
+    from igx_lite.experiments.statistics import compare_seeds, power_two_sample, smallest_detectable_difference
 
     d5 = smallest_detectable_difference(1.0, 5, 5)
     assert power_two_sample(d5, 1.0, 5, 5) == pytest.approx(0.8, abs=1e-6)

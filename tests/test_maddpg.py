@@ -8,15 +8,8 @@ import torch
 from torch import nn
 
 from igx_lite.env import ConfigError
-from igx_lite.maddpg import (
-    MADDPG,
-    MADDPGConfig,
-    StackedMLP,
-    clip_grad_norm_per_agent,
-    gumbel_max_onehot,
-    gumbel_softmax,
-    soft_update,
-)
+from igx_lite.maddpg import (MADDPG, MADDPGConfig, StackedMLP, clip_grad_norm_per_agent, gumbel_max_onehot,
+                             gumbel_softmax, soft_update)
 
 OBS_DIMS = (4, 4, 3)  # three small agents, the last one's observation padded by one zero
 N_ACTIONS = 5

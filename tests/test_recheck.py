@@ -8,8 +8,8 @@ import sys
 import torch
 from conftest import small_run
 
-from igx_lite.recheck import format_recheck, recheck, reproduced
-from igx_lite.runs import train_run
+from igx_lite.lab.recheck import format_recheck, recheck, reproduced
+from igx_lite.lab.run_folder import train_run
 
 
 def test_a_finished_run_retrained_from_its_summary_is_the_same_and_a_changed_one_is_not(tmp_path):
@@ -46,7 +46,7 @@ def test_a_finished_run_retrained_from_its_summary_is_the_same_and_a_changed_one
 
 def test_a_run_trained_on_another_machine_is_said_to_be_so_up_front(tmp_path):
     """A run whose provenance names another CPU: the table says so before it says DIFFERENT."""
-    from igx_lite.recheck import compare_runs
+    from igx_lite.lab.recheck import compare_runs
 
     train_run(small_run("maddpg", seed=4), tmp_path / "a", progress=False)
     train_run(small_run("maddpg", seed=5), tmp_path / "b", progress=False)  # another seed: another run

@@ -1,4 +1,4 @@
-"""What a recording written by igx_lite.recording holds, read back from the .rrd file."""
+"""What a recording written by igx_lite.viz.recording holds, read back from the .rrd file."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from igx_lite import recording
 from igx_lite.env import GameConfig, TagGame
-from igx_lite.recording import TRAIL_FRAMES, agent_colors, role_names, write_episodes
-from igx_lite.recording_layers import view_xy
 from igx_lite.rollout import play_episode, random_policy
+from igx_lite.viz import recording
+from igx_lite.viz.recording import TRAIL_FRAMES, agent_colors, role_names, write_episodes
+from igx_lite.viz.recording_layers import view_xy
 
 STEPS = 10  # steps per episode: 11 frames
 

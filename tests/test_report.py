@@ -1,15 +1,14 @@
-"""igx_lite.report: what notebooks 04-06 show, read from the committed data/ (nothing is trained)."""
+"""igx_lite.experiments.report: what notebooks 04-06 show, read from the committed data/ (nothing is trained)."""
 
 import json
 
 import numpy as np
 import pytest
 
-from igx_lite.files import repository_root
-from igx_lite.report import Report, interval
-from igx_lite.verdicts import Verdict, compare_values, judge
-from igx_lite.reproduce import ci95
-from igx_lite.statistics import smallest_detectable_difference
+from igx_lite.experiments.report import Report, interval
+from igx_lite.experiments.statistics import ci95, smallest_detectable_difference
+from igx_lite.experiments.verdicts import Verdict, compare_values, judge
+from igx_lite.lab.files import repository_root
 
 DATA = repository_root() / "data"
 
@@ -63,16 +62,15 @@ def test_a_missing_results_file_names_the_command_that_writes_it(tmp_path):
 
 
 def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the_analysis(tmp_path):
-    from igx_lite.experiment4 import ARMS, PRIMARY, SECONDARY
-    from igx_lite.report_exp4 import exp4_conclusion, exp4_status
-    from igx_lite.statistics import analyse_exp4
+    from igx_lite.experiments.exp4 import ARMS, PRIMARY, SECONDARY, analyse_arms
+    from igx_lite.experiments.exp4_report import exp4_conclusion, exp4_status
 
     done, record, complete = exp4_status(tmp_path)  # nothing there yet
     assert record is None and not complete and set(done.values()) == {0}
     rng = np.random.default_rng(0)
     measures = {arm.label: [{"test_contacts": float(c), "auc": float(c), "first_reliable_catch": 100.0}
                             for c in rng.normal(5.0 + (arm.label == PRIMARY[0]) * 3.0, 1.0, 12)] for arm in ARMS}
-    analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
+    analysis = analyse_arms(measures, PRIMARY, SECONDARY)
     text = exp4_conclusion({"seeds": 12, "episodes": 2000, "smoke": False, "analysis": analysis})
     p = analysis["primary"]
     lines = text.splitlines()
@@ -84,7 +82,7 @@ def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the
 
 
 def test_the_readmes_experiment_4_block_is_what_the_committed_data_give(tmp_path):
-    from igx_lite.report_exp4 import README_END, README_START, readme_block, write_readme_block
+    from igx_lite.experiments.exp4_report import README_END, README_START, readme_block, write_readme_block
 
     text = (repository_root() / "README.md").read_text()
     block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()

@@ -5,11 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from igx_lite.experiments import EXPERIMENTS, group_config, groups_of
-from igx_lite.reproduce import reproduce, specs_for
-from igx_lite.runner import RunSpec
-from igx_lite.runs import RunFolderError
-from igx_lite.train import TrainConfig
+from igx_lite.experiments.paper import EXPERIMENTS, group_config, groups_of
+from igx_lite.experiments.sweeps import reproduce, specs_for
+from igx_lite.lab.run_folder import RunFolderError
+from igx_lite.lab.sweep import RunSpec
+from igx_lite.train_config import TrainConfig
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
@@ -36,7 +36,7 @@ def test_a_smoke_sweep_writes_every_run_table_figure_and_recording_and_skips_fin
 
 
 def test_smoke_runs_still_take_gradient_steps_at_either_cadence(tmp_path):
-    from igx_lite.reproduce import smoke_config
+    from igx_lite.experiments.sweeps import smoke_config
 
     for preset in ("default", "per-step"):
         config = smoke_config(group_config("long_icm", 0, preset))
@@ -78,7 +78,7 @@ def test_every_committed_result_matches_the_experiment_definitions_in_the_code()
 
 
 def test_the_reproduce_command_defaults_to_all_and_names_what_is_allowed(capsys):
-    from igx_lite.__main__ import build_parser
+    from igx_lite.lab.cli import build_parser
 
     parser = build_parser()
     assert parser.parse_args(["reproduce"]).what == [] and parser.parse_args(["reproduce", "exp1", "exp3"]).what == ["exp1", "exp3"]
@@ -107,7 +107,7 @@ def test_a_live_smoke_sweep_shares_the_maddpg_runs_and_tables_full_observability
 
 
 def test_the_training_recording_is_written_once_and_checked_against_the_committed_run(tmp_path):
-    from igx_lite.reproduce import write_training_recording
+    from igx_lite.experiments.sweeps import write_training_recording
 
     path = write_training_recording(out=tmp_path, progress=False, smoke=True)
     assert path.name == "training_long_igx50.rrd" and path.stat().st_size > 0

@@ -12,10 +12,11 @@ from conftest import small_run
 
 from igx_lite.checkpoint import CheckpointError
 from igx_lite.env import ConfigError
+from igx_lite.lab.run_folder import RunFolderError, train_run
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.replay import ReplayBuffer
-from igx_lite.runs import RunFolderError, train_run
-from igx_lite.train import TrainConfig, Trainer
+from igx_lite.train import Trainer
+from igx_lite.train_config import TrainConfig
 
 SMALL = small_run("maddpg", seed=3, maddpg={"target_update_every": 2})
 
@@ -163,7 +164,7 @@ def test_the_command_line_trains_a_run_into_its_folder(tmp_path):
                                        (["--view-radius", "-1"], "view_radius"), (["--seed", "5000"], "seed"),
                                        (["--method", "ppo"], "invalid choice")])
 def test_bad_command_line_arguments_give_one_message_and_exit_2(tmp_path, capsys, bad, says):
-    from igx_lite.__main__ import main
+    from igx_lite.lab.cli import main
 
     with pytest.raises(SystemExit) as exit_:
         main(["train", "--out", str(tmp_path / "bad"), "--quiet", *bad])
@@ -173,7 +174,7 @@ def test_bad_command_line_arguments_give_one_message_and_exit_2(tmp_path, capsys
 
 
 def test_the_command_line_refuses_to_overwrite_a_finished_run(tmp_path, capsys):
-    from igx_lite.__main__ import main
+    from igx_lite.lab.cli import main
 
     train_run(SMALL, tmp_path / "r", progress=False)
     with pytest.raises(SystemExit) as exit_:
@@ -210,14 +211,14 @@ def test_result_files_are_readable_by_everyone(tmp_path):
     import os
     import stat
 
-    from igx_lite.files import atomic_write_json
+    from igx_lite.lab.files import atomic_write_json
 
     path = atomic_write_json(tmp_path / "x.json", {"a": 1})
     assert stat.S_IMODE(os.stat(path).st_mode) & 0o044 == 0o044
 
 
 def test_the_repository_is_found_from_inside_it_from_igx_root_and_otherwise_named_clearly(tmp_path, monkeypatch):
-    from igx_lite.files import repository_root
+    from igx_lite.lab.files import repository_root
 
     repo = Path(__file__).resolve().parent.parent
     monkeypatch.delenv("IGX_ROOT", raising=False)

@@ -10,8 +10,9 @@ from igx_lite.detachment import Coverage
 from igx_lite.env import GameConfig
 from igx_lite.goexplore import ARENA, GoExploreConfig, cells_of
 from igx_lite.maddpg import MADDPGConfig
-from igx_lite.train import TrainConfig, Trainer
-from igx_lite.training_recording import TrainingRecorder
+from igx_lite.train import Trainer
+from igx_lite.train_config import TrainConfig
+from igx_lite.viz.training_recording import TrainingRecorder
 
 TINY = TrainConfig(method="igx", episodes=6, seed=0, game=GameConfig(max_steps=12), eval_every=2, eval_episodes=1,
                    test_episodes=1, checkpoint_every=2, goexplore=GoExploreConfig(explore_steps=7),

@@ -24,10 +24,10 @@ import urllib.request
 import numpy as np
 import pytest
 
-from igx_lite.files import repository_root
-from igx_lite.palette import PREY_COLORS
-from igx_lite.training_recording import ARCHIVE_COLORMAP, DETACHED_COLOR, POLICY_COLORMAP
-from igx_lite.viewer import free_port, serve_web
+from igx_lite.lab.files import repository_root
+from igx_lite.viz.palette import PREY_COLORS
+from igx_lite.viz.training_recording import ARCHIVE_COLORMAP, DETACHED_COLOR, POLICY_COLORMAP
+from igx_lite.viz.viewer import free_port, serve_web
 
 RECORDING = repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -133,7 +133,7 @@ def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
 
 
 def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
-    from igx_lite.viewer import show_inline, web_url
+    from igx_lite.viz.viewer import show_inline, web_url
 
     assert web_url(9090, 9876) == "http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy"
     for opener in (lambda p: serve_web(p).__enter__(), show_inline):

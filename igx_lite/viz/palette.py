@@ -9,7 +9,7 @@ Two meanings, never mixed:
   is a lighter or darker shade of its method's colour (:func:`method_color`).
 
 Colours are RGB floats in [0, 1], which matplotlib takes as they are; the recordings turn
-them into bytes (:func:`igx_lite.recording_layers.rgb8`).
+them into bytes (:func:`igx_lite.viz.recording_layers.rgb8`).
 """
 
 from __future__ import annotations

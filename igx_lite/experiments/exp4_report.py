@@ -8,14 +8,14 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from igx_lite.files import read_json
-from igx_lite.palette import method_color
+from igx_lite.lab.files import read_json
+from igx_lite.viz.palette import method_color
 
 
 def exp4_status(data: str | Path) -> tuple[dict, dict | None, bool]:
     """Finished runs per arm, the sweep's results.json (None before the sweep's end), and whether the
     experiment is complete: every arm at all its seeds. Outcomes are shown only when it is."""
-    from igx_lite.experiment4 import ARMS, SEEDS
+    from igx_lite.experiments.exp4 import ARMS, SEEDS
 
     folder = Path(data) / "exp4"
     done = {arm.label: sum((folder / arm.folder / f"seed_{s}" / "summary.json").exists() for s in range(SEEDS))
@@ -29,7 +29,7 @@ def exp4_status(data: str | Path) -> tuple[dict, dict | None, bool]:
 
 def plot_exp4(record: dict):
     """Per-seed dots with each arm's IQM and its bootstrap interval; evaluation curves with bootstrap bands."""
-    from igx_lite.statistics import curve_band
+    from igx_lite.experiments.statistics import curve_band
 
     labels = list(record["measures"])
     fig, axes = plt.subplots(1, 2, figsize=(13, 4))
@@ -78,7 +78,7 @@ def exp4_conclusion(record: dict) -> str:
         + "; ".join(f"{label} {s['iqm']:.2f} [{s['iqm_ci'][0]:.2f}, {s['iqm_ci'][1]:.2f}]" for label, s in arms.items()) + "."])
 
 
-README_START = "<!-- exp4 state: written by igx_lite.report_exp4.readme_block from data/exp4 -->"
+README_START = "<!-- exp4 state: written by igx_lite.experiments.exp4_report.readme_block from data/exp4 -->"
 README_END = "<!-- /exp4 state -->"
 
 
@@ -92,7 +92,7 @@ def readme_block(data: str | Path) -> str:
                 + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp4` continues the sweep.")
     prov = record["provenance"]
     seconds = [m["train_seconds"] for runs in record["measures"].values() for m in runs]
-    return (f"Computed by `igx_lite.report_exp4.exp4_conclusion` from `data/exp4/results.json` (`{prov['command']}`, "
+    return (f"Computed by `igx_lite.experiments.exp4_report.exp4_conclusion` from `data/exp4/results.json` (`{prov['command']}`, "
             f"commit {prov['commit'][:7]}, {prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}; "
             f"{len(seconds)} runs, {sum(seconds) / 3600:.1f} hours of training on one core each, "
             f"{min(seconds):.0f}-{max(seconds):.0f} s per run):\n\n```text\n{exp4_conclusion(record)}\n```\n\n"

@@ -10,8 +10,8 @@ typical mistake), or the gradient (which network it reaches, which it misses). A
 function that still raises ``NotImplementedError`` is reported as not written yet,
 and the check returns False instead of failing, so a notebook runs top to bottom.
 
-The reference solutions are in :mod:`igx_lite.solutions`; the fixed batches and the reports
-in :mod:`igx_lite.exercise_tools`.
+The reference solutions are in :mod:`igx_lite.course.solutions`; the fixed batches and the reports
+in :mod:`igx_lite.course.exercise_tools`.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from igx_lite.course.exercise_tools import (ATOL, BATCH, EXPLORE_STEPS, NAMES, NOT_WRITTEN, PHASES, RTOL,
+                                            agents_reached, call, compare, correct, expect_tensor, goexplore_fixture,
+                                            grad_gap, grad_scale, icm_fixture, maddpg_fixture, reach, with_generator)
 from igx_lite.env import N_ACTIONS
-from igx_lite.exercise_tools import (ATOL, BATCH, EXPLORE_STEPS, NAMES, NOT_WRITTEN, PHASES, RTOL, agents_reached,
-                                     call, compare, correct, expect_tensor, goexplore_fixture, grad_gap,
-                                     grad_scale, icm_fixture, maddpg_fixture, reach, with_generator)
 from igx_lite.goexplore import GoExplore
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer

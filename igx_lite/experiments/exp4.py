@@ -25,14 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
+from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import GameConfig
-from igx_lite.experiments import regime_configs
-from igx_lite.files import atomic_write_bytes, atomic_write_json, provenance
+from igx_lite.experiments.paper import regime_configs
+from igx_lite.experiments.statistics import bootstrap_ci, compare_seeds, iqm, probability_of_improvement
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
-from igx_lite.locks import folder_lock
-from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import SUMMARY
+from igx_lite.lab.files import atomic_write_json, folder_lock
+from igx_lite.lab.provenance import provenance
+from igx_lite.lab.run_folder import SUMMARY
+from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.train_config import CURIOUS, EXPLORING, TrainConfig
 
 EPISODES = 2000
@@ -59,6 +61,9 @@ class Arm:
     folder: str
     method: str
     live: bool
+    """The live preset's curiosity and phases (LIVE_ICM, LIVE_GOEXPLORE), or the paper's."""
+    phases: tuple = ()
+    """Changes to the arm's GoExploreConfig, as (field, value) pairs (experiment 5's arms)."""
 
 
 ARMS = (
@@ -90,13 +95,14 @@ def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
     return TrainConfig(
         method=arm.method, episodes=episodes, seed=seed, game=GameConfig(max_steps=100), maddpg=maddpg,
         icm=icm if arm.method in CURIOUS else ICMConfig(),
-        goexplore=replace(goexplore, explore_steps=EXPLORE_STEPS) if arm.method in EXPLORING else GoExploreConfig(),
+        goexplore=(replace(goexplore, explore_steps=EXPLORE_STEPS, **dict(arm.phases)) if arm.method in EXPLORING
+                   else GoExploreConfig()),
         prey="frozen", prey_model=PREY_MODEL, eval_every=EVAL_EVERY, checkpoint_every=5 * EVAL_EVERY, test_episodes=TEST_EPISODES)
 
 
 def exp4_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSpec]:
     """Every run, seed by seed (a sweep stopped early still compares every arm)."""
-    from igx_lite.reproduce import smoke_config
+    from igx_lite.experiments.sweeps import smoke_config
 
     command = f"python -m igx_lite reproduce exp4 --seeds {seeds}" + (" --smoke" if smoke else "")
     specs = []
@@ -126,7 +132,7 @@ def first_reliable_catch(episodes: np.ndarray, contacts: np.ndarray, budget: int
 
 def run_measures(folder: Path) -> dict:
     """One finished run: the endpoint and the secondary measures, from its summary and metrics."""
-    from igx_lite.reproduce import read_metrics
+    from igx_lite.lab.run_folder import read_metrics
 
     summary = json.loads((folder / SUMMARY).read_text())
     rows = read_metrics(folder)
@@ -147,7 +153,6 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
                    progress: bool = True, executor=None) -> dict:
     """Run every run of experiment 4 that ``out/exp4`` lacks (on ``executor``, else a local process pool of
     ``workers``), then write its results (results.json/.md)."""
-    from igx_lite.statistics import analyse_exp4
 
     out = Path(out)
     specs = exp4_specs(out, seeds, smoke)
@@ -162,7 +167,7 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     with folder_lock(folder, "reproduce exp4"):  # one sweep writes this folder at a time
         run_all(specs, workers=workers, executor=executor, progress=progress)
         measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
-        analysis = analyse_exp4(measures, PRIMARY, SECONDARY)
+        analysis = analyse_arms(measures, PRIMARY, SECONDARY)
         record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,
                   "arms": {arm.label: arm.folder for arm in ARMS}, "measures": measures, "analysis": analysis,
                   "sweep_seconds": round(time.perf_counter() - start, 1),
@@ -177,7 +182,7 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
 def format_exp4(record: dict) -> str:
     """The tables of experiment 4, as results.md holds them."""
     a = record["analysis"]
-    lines = [f"exp4: catches per test episode against the frozen prey ({record['seeds']} seeds per arm, "
+    lines = [f"{record.get('experiment', 'exp4')}: catches per test episode against the frozen prey ({record['seeds']} seeds per arm, "
              f"{record['episodes']} episodes per run){' (smoke)' if record['smoke'] else ''}",
              f"  {'arm':22s} {'seeds':>5s} {'mean':>7s} {'IQM [95% bootstrap CI]':>26s} {'AUC':>6s} "
              f"{'first reliable catch':>21s}"]
@@ -193,3 +198,48 @@ def format_exp4(record: dict) -> str:
         lines.append(f"  {s['a']} vs {s['b']} on {s['measure']}: difference {s['difference']:+.2f}, "
                      f"p = {s['p']:.4f}, Holm p = {s['p_holm']:.4f}; detectable {s['detectable']:.2f}")
     return "\n".join(lines)
+
+
+def analyse_arms(measures: dict, primary: tuple, secondary: tuple, alpha: float = 0.05) -> dict:
+    """Experiment 4's analysis (and experiment 5's, which is reported the same way). Per arm: mean, IQM with its bootstrap interval, AUC and first reliable catch; the primary comparison
+    (Welch, with the probability of improvement and the smallest detectable difference) and the
+    secondary ones, Holm-corrected together (statsmodels.stats.multitest)."""
+    from statsmodels.stats.multitest import multipletests
+
+    def values(label, key):
+        return [m[key] for m in measures[label]]
+
+    arms = {}
+    for label, runs in measures.items():
+        if not runs:
+            continue
+        x = values(label, "test_contacts")
+        arms[label] = {"n": len(x), "mean": float(np.mean(x)), "iqm": iqm(x), "iqm_ci": bootstrap_ci(iqm, x),
+                       "auc_mean": float(np.mean(values(label, "auc"))),
+                       "first_catch_median": float(np.median(values(label, "first_reliable_catch")))}
+
+    def compare(a, b, key):
+        va, vb = values(a, key), values(b, key)
+        if len(va) < 2 or len(vb) < 2:
+            nan = float("nan")
+            return {"a": a, "b": b, "measure": key, "difference": nan, "p": nan, "detectable": nan, "n": [len(va), len(vb)]}
+        c = compare_seeds(va, vb, alpha)
+        return {"a": a, "b": b, "measure": key, "difference": c["difference"], "p": c["p"],
+                "detectable": c["detectable"], "n": [len(va), len(vb)]}
+
+    p = compare(*primary, "test_contacts")
+    x, y = values(primary[0], "test_contacts"), values(primary[1], "test_contacts")
+    p["poi"] = probability_of_improvement(x, y) if x and y else float("nan")
+    p["poi_ci"] = bootstrap_ci(probability_of_improvement, x, y) if len(x) > 1 and len(y) > 1 else (p["poi"], p["poi"])
+    p["verdict"] = ("no data" if not np.isfinite(p["p"]) else
+                    ("HELPS" if p["difference"] > 0 else "HURTS") if p["p"] < alpha else
+                    f"NO DETECTABLE EFFECT (detectable at this power: {p['detectable']:.2f} catches per episode)")
+    rest = [compare(a, b, key) for a, b, key in secondary]
+    ps = [r["p"] for r in rest]
+    finite = [k for k, v in enumerate(ps) if np.isfinite(v)]
+    holm = multipletests([ps[k] for k in finite], alpha=alpha, method="holm")[1] if finite else []
+    for r in rest:
+        r["p_holm"] = float("nan")
+    for k, v in zip(finite, holm):
+        rest[k]["p_holm"] = float(v)
+    return {"arms": arms, "primary": p, "secondary": rest}

@@ -13,7 +13,7 @@ What you see: on the left the arena, on the right the rewards.
 * ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
   they stand still during an episode and move between episodes.
 * ``world/agents/<name>``: predators (each its own colour: red, magenta,
-  violet, see :data:`igx_lite.palette.PREDATOR_COLORS`) and prey (green), circles of their true
+  violet, see :data:`igx_lite.viz.palette.PREDATOR_COLORS`) and prey (green), circles of their true
   radius, one position per frame, labelled by role (``predator 0``, ``prey``).
 * ``world/view/<name>``: a faint ring of radius ``view_radius`` around each
   agent: what it can see (absent when the game is fully observable).
@@ -26,7 +26,7 @@ What you see: on the left the arena, on the right the rewards.
 * ``episode/return/<name>``: each agent's episode return, one point per episode.
 
 The annotation context at the root names the classes (predator, prey, landmark,
-and the cells of :mod:`igx_lite.recording_layers`): hover an entity to read its
+and the cells of :mod:`igx_lite.viz.recording_layers`): hover an entity to read its
 class. The arena view's bounds hold every agent of every frame.
 
 Three timelines index the frames: ``global_step`` (the main one: episodes one
@@ -34,7 +34,7 @@ after another), ``episode`` and ``step`` (the frame within its episode; pick it
 in the time panel to overlay episodes).
 
 Rerun's 2D view draws +y downwards (rerun-io/rerun#1387), so every position in
-``world/`` is stored as ``(x, -y)`` (:func:`~igx_lite.recording_layers.view_xy`):
+``world/`` is stored as ``(x, -y)`` (:func:`~igx_lite.viz.recording_layers.view_xy`):
 the picture has the game's +y up, as the notebooks' figures; hovering an entity
 shows the stored y, the game's y negated.
 """
@@ -49,26 +49,14 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from igx_lite import palette
-from igx_lite.files import atomic_write_bytes
+from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import Scene
-from igx_lite.palette import PREDATOR_COLORS, PREY_COLORS
-from igx_lite.recording_checks import (check_traces, episode_numbers, episode_starts, verify_recording,
-                                       write_error)
-from igx_lite.recording_layers import (
-    CELL_CLASSES,
-    LANDMARK,
-    PREDATOR,
-    PREY,
-    GridLayer,
-    PathLayer,
-    SeriesLayer,
-    TextLayer,
-    log_layers,
-    view_xy,
-)
-from igx_lite.recording_layers import rgb8 as _rgb8
 from igx_lite.rollout import EpisodeTrace
+from igx_lite.viz import palette
+from igx_lite.viz.palette import PREDATOR_COLORS, PREY_COLORS
+from igx_lite.viz.recording_checks import check_traces, episode_numbers, episode_starts, verify_recording, write_error
+from igx_lite.viz.recording_layers import (CELL_CLASSES, LANDMARK, PREDATOR, PREY, GridLayer, PathLayer, SeriesLayer,
+                                           TextLayer, log_layers, rgb8 as _rgb8, view_xy)
 
 TRAIL_FRAMES = 20
 """A trail shows the agent's positions in the last this many frames of the episode."""
@@ -102,7 +90,7 @@ def role_names(scene: Scene) -> list[str]:
 
 
 def agent_colors(scene: Scene) -> np.ndarray:
-    """(n_agents, 3) floats in [0, 1]: one colour per agent (:mod:`igx_lite.palette`)."""
+    """(n_agents, 3) floats in [0, 1]: one colour per agent (:mod:`igx_lite.viz.palette`)."""
     return palette.agent_colors(scene.n_predators, scene.n_agents)
 
 

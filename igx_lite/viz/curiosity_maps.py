@@ -16,8 +16,8 @@ import torch
 from igx_lite.env import N_ACTIONS, GameState, TagGame
 from igx_lite.icm import ICM
 from igx_lite.maddpg import MADDPG
-from igx_lite.recording import GridLayer
 from igx_lite.rollout import EpisodeTrace, play_episode
+from igx_lite.viz.recording_layers import GridLayer
 
 
 @dataclass(frozen=True)

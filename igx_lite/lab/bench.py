@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from igx_lite.env import GameConfig, TagGame
-from igx_lite.files import machine
+from igx_lite.lab.provenance import machine
 from igx_lite.parallel import parallel_env
 
 
@@ -112,7 +112,8 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
     full 500 x 100 run with its 100 evaluations.
     """
     from igx_lite.maddpg import PRESETS
-    from igx_lite.train import Trainer, TrainConfig
+    from igx_lite.train import Trainer
+    from igx_lite.train_config import TrainConfig
 
     config = TrainConfig(method=method, episodes=max(episodes, 1), seed=seed, maddpg=PRESETS[preset], threads=threads)
     trainer, steady, steady_steps = Trainer(config), 0.0, 0
@@ -158,10 +159,11 @@ def bench_learn(presets=("default",), seeds: int = 3, episodes: int = 500, out: 
     """Train ``seeds`` runs per preset (resumable; on ``executor``, else a local process pool), then play
     them against random agents on the test seeds."""
     from igx_lite.evaluate import cross_play
-    from igx_lite.files import atomic_write_json, provenance
+    from igx_lite.lab.files import atomic_write_json
+    from igx_lite.lab.provenance import provenance
+    from igx_lite.lab.run_folder import load_model
+    from igx_lite.lab.sweep import RunSpec, run_all
     from igx_lite.maddpg import PRESETS
-    from igx_lite.runner import RunSpec, run_all
-    from igx_lite.runs import load_model
     from igx_lite.train_config import TEST_SEED, TrainConfig
 
     out = Path(out)

@@ -1,4 +1,4 @@
-"""What the exercise checks of :mod:`igx_lite.exercises` share: fixed batches and reports.
+"""What the exercise checks of :mod:`igx_lite.course.exercises` share: fixed batches and reports.
 
 The batches are small and fixed, built from the real game and networks; the reports say
 what is wrong with a student's answer: its type or shape (expected against got), its

@@ -1,7 +1,7 @@
 """Reference solutions of the write-it-yourself exercises of notebooks 01-03.
 
 Written agent by agent, as the equations read, rather than stacked like the library;
-:mod:`igx_lite.exercises` checks each against the library's own computation. Under
+:mod:`igx_lite.course.exercises` checks each against the library's own computation. Under
 test the notebooks check these, which proves every exercise can be solved.
 """
 

@@ -42,18 +42,10 @@ import rerun.blueprint as rrb
 import torch
 
 from igx_lite.env import Scene, TagGame
-from igx_lite.recording import VIEW_BOUNDS_HALF, VIEW_MARGIN, role_names, write_episodes
-from igx_lite.recording_layers import (
-    ARCHIVE_CELL,
-    DETACHED_CELL,
-    FRONTIER_CELL,
-    POLICY_CELL,
-    GridLayer,
-    PathLayer,
-    SeriesLayer,
-    TextLayer,
-)
 from igx_lite.rollout import EpisodeTrace, replay
+from igx_lite.viz.recording import VIEW_BOUNDS_HALF, VIEW_MARGIN, role_names, write_episodes
+from igx_lite.viz.recording_layers import (ARCHIVE_CELL, DETACHED_CELL, FRONTIER_CELL, POLICY_CELL, GridLayer,
+                                           PathLayer, SeriesLayer, TextLayer)
 
 ARCHIVE_COLORMAP = "viridis"
 """The archive's cells, by the episode in which they were found."""

@@ -1,4 +1,4 @@
-"""What :func:`igx_lite.recording.write_episodes` checks: its inputs before any file is touched (one clear
+"""What :func:`igx_lite.viz.recording.write_episodes` checks: its inputs before any file is touched (one clear
 message each), and the recording it wrote, read back before it is renamed into place."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from igx_lite.rollout import EpisodeTrace
 
 def verify_recording(tmp: Path, path: Path) -> None:
     """Read the recording in ``tmp`` back (its footer and every store) before it becomes ``path``;
-    a :class:`igx_lite.files.WriteError` if it is incomplete, e.g. after a full disk."""
+    a :class:`igx_lite.checkpoint.WriteError` if it is incomplete, e.g. after a full disk."""
     import warnings
 
     from rerun.chunk import RrdReader
@@ -30,7 +30,7 @@ def verify_recording(tmp: Path, path: Path) -> None:
 
 
 def write_error(path: Path, why) -> Exception:
-    from igx_lite.files import WriteError
+    from igx_lite.checkpoint import WriteError
 
     kept = "the previous file is kept" if path.exists() else "nothing was written"
     return WriteError(f"writing {path} failed ({why}); {kept}")

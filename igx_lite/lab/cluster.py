@@ -1,6 +1,6 @@
 """Sweeps on a Ray cluster: ``--executor ray --address auto|HOST:PORT|local``.
 
-The runner (:func:`igx_lite.runner.run_all`) hands runs to any ``concurrent.futures.Executor``. The
+The runner (:func:`igx_lite.lab.sweep.run_all`) hands runs to any ``concurrent.futures.Executor``. The
 local process pool shares this machine's disk with its workers: a worker trains straight into the
 run's folder. A cluster's machines share nothing but the network, so a run goes out as data and
 comes back as data:
@@ -9,7 +9,7 @@ comes back as data:
    that let it resume (a checkpoint left by an earlier stop) and the files its config reads (the
    frozen prey's ``model.pt``): :func:`pack`.
 2. A Ray worker unpacks it into a temporary folder of its own and trains it there exactly as
-   :func:`igx_lite.runs.train_run` always does: :func:`train_elsewhere`. It streams back every
+   :func:`igx_lite.lab.run_folder.train_run` always does: :func:`train_elsewhere`. It streams back every
    checkpoint the run writes, as it writes it, and at the end the folder's files as bytes. Its
    summary's provenance names the worker's machine (``host``).
 3. The driver writes each checkpoint into the run's folder as it comes (:func:`keep_checkpoint`), and
@@ -40,8 +40,9 @@ import threading
 from concurrent.futures import Executor, Future
 from pathlib import Path
 
-from igx_lite.files import COMMIT_VARIABLE, atomic_write_bytes, git_commit, remove_temporaries
-from igx_lite.locks import folder_lock
+from igx_lite.checkpoint import atomic_write_bytes
+from igx_lite.lab.files import PACKAGE, folder_lock, remove_temporaries
+from igx_lite.lab.provenance import COMMIT_VARIABLE, git_commit
 from igx_lite.train_config import INPUTS_VARIABLE, input_path
 
 RETRIES = 3
@@ -67,7 +68,7 @@ def read_folder(folder: Path, skip: tuple[str, ...] = ()) -> dict[str, bytes]:
 
 
 def pack(spec) -> dict:
-    """What a worker needs to train ``spec`` (a :class:`igx_lite.runner.RunSpec`) away from this disk."""
+    """What a worker needs to train ``spec`` (a :class:`igx_lite.lab.sweep.RunSpec`) away from this disk."""
     inputs = {}
     for name in spec.config.input_files():
         if Path(name).is_absolute():
@@ -82,7 +83,7 @@ def pack(spec) -> dict:
 def train_elsewhere(job: dict):
     """On a worker: train the packed run in a temporary folder. A generator: ``{"checkpoint": bytes}`` each
     time the run writes a checkpoint, then ``{"files": name -> bytes, "host": machine}`` once it finished."""
-    from igx_lite.runs import CHECKPOINT, train_run
+    from igx_lite.lab.run_folder import CHECKPOINT, train_run
 
     root = Path(tempfile.mkdtemp(prefix="igx_run_"))
     previous = os.environ.get(INPUTS_VARIABLE)
@@ -152,7 +153,7 @@ def _identity(path: Path):
 def keep_checkpoint(spec, data: bytes) -> None:
     """On the driver: a checkpoint that came back from the run's worker, written into the run's folder
     (alone: the metrics so far are inside it, and metrics.csv comes with the finished run's files)."""
-    from igx_lite.runs import CHECKPOINT, SUMMARY
+    from igx_lite.lab.run_folder import CHECKPOINT, SUMMARY
 
     with folder_lock(spec.out, "run"):
         if not (spec.out / SUMMARY).exists():  # a run finished meanwhile (another driver) needs none
@@ -161,7 +162,7 @@ def keep_checkpoint(spec, data: bytes) -> None:
 
 def unpack(spec, result: dict) -> None:
     """On the driver: write a run that came back into its folder, as a local run would have left it."""
-    from igx_lite.runs import CHECKPOINT, SUMMARY
+    from igx_lite.lab.run_folder import CHECKPOINT, SUMMARY
 
     files = result["files"]
     if SUMMARY not in files:
@@ -242,7 +243,7 @@ class RayExecutor(Executor):
         self._ray = ray
         self._own = not ray.is_initialized()
         if self._own:
-            package = str(Path(__file__).resolve().parent)
+            package = str(PACKAGE)  # the whole package, every room of it
             options = dict(runtime_env={"py_modules": [package], "env_vars": {COMMIT_VARIABLE: git_commit()}},
                            include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
             try:
@@ -276,7 +277,7 @@ class RayExecutor(Executor):
         return ref.future()
 
     def submit_run(self, spec) -> Future:
-        """Train ``spec`` (a :class:`igx_lite.runner.RunSpec`) on the cluster into ``spec.out`` here: its
+        """Train ``spec`` (a :class:`igx_lite.lab.sweep.RunSpec`) on the cluster into ``spec.out`` here: its
         checkpoints as they come back, its files once it finished (:func:`unpack`); the Future ends then,
         with the machine that ran it. A run whose worker or machine died is sent again from its latest
         checkpoint, ``retries`` times."""

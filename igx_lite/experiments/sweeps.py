@@ -1,4 +1,6 @@
-"""``python -m igx_lite reproduce``: run the experiments, then tables, figures and recordings (plumbing).
+"""``python -m igx_lite reproduce``: run the experiments, then tables, figures and recordings.
+
+The tables themselves are :mod:`igx_lite.experiments.tables`.
 
 Every run lands in ``<out>/<preset>/<group>/seed_<k>`` (metrics.csv, summary.json
 with provenance, model.pt). A sweep started again skips finished runs and resumes
@@ -6,7 +8,7 @@ unfinished ones from their checkpoints. When the runs are done, it writes
 ``<out>/<preset>/results.json`` (every table, with the seeds' numbers),
 ``results.md`` (the tables as text), ``figures/*.png`` and ``recordings/*.rrd``; results.json
 comes last and says ``"complete": true`` with the time it was completed. A sweep holds the lock of
-``<out>/<preset>`` (:mod:`igx_lite.locks`) from its checks to its last file, so results.json is
+``<out>/<preset>`` (:func:`igx_lite.lab.files.folder_lock`) from its checks to its last file, so results.json is
 merged by one writer at a time; each run holds its own folder's lock.
 """
 
@@ -15,20 +17,20 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import io
-import math
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import ConfigError
-from igx_lite.experiments import EXPERIMENTS, group_config, group_regime, groups_of
-from igx_lite.files import (atomic_write_bytes, atomic_write_json, check_output_folder, provenance, read_json,
-                            remove_temporaries)
-from igx_lite.locks import folder_lock
+from igx_lite.experiments.paper import EXPERIMENTS, group_config, group_regime, groups_of
+from igx_lite.experiments.tables import TABLE_KEYS, experiment_text, format_table, group_results
+from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
+from igx_lite.lab.provenance import provenance
+from igx_lite.lab.run_folder import RunFolderError, evaluate_settings, read_metrics
+from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.maddpg import MADDPGConfig
-from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import TESTS, RunFolderError, evaluate_settings, read_metrics
 from igx_lite.train_config import MAX_SEED
 
 RESULTS = "results.json"
@@ -61,123 +63,6 @@ def specs_for(names, seeds: int, preset: str, out: Path, smoke: bool) -> list[Ru
             folder = out / group_regime(group, preset) / group / f"seed_{seed}"  # live MADDPG = the paper's
             specs.append(RunSpec(config, folder, command + (" --smoke" if smoke else "")))
     return specs
-
-
-def ci95(values) -> tuple[float, float]:
-    """Mean and half-width of a 95% confidence interval of the mean (Student's t over seeds)."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=float)
-    if len(x) < 2:
-        return float(x.mean()), float("nan")
-    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-
-
-TABLE_KEYS = {
-    "test": "the test episodes (training observations, greedy actions)",
-    "test_full": "the test episodes under full observability (sampled actions)",
-    "test_full_greedy": "the test episodes under full observability (greedy actions)",
-    "train": "the training episodes (sampled actions)",
-}
-"""Which returns a table shows: key (results.json's ``<key>_prey``, ``<key>_predator``) -> words."""
-SETTING_KEYS = {"test_full": "full_view_sampled", "test_full_greedy": "full_view_greedy"}
-
-
-def exploration_row(summary: dict) -> dict:
-    """One run's exploration diagnostics, by role (means over predators; the prey), from its summary."""
-    e, row = summary["exploration"], {}
-    for source in ("episode", "explore"):
-        if source not in e:
-            continue
-        inside = e[source]["inside"]
-        row[f"inside_{source}_predator"] = float(np.mean([v for k, v in inside.items() if k.startswith("adversary")]))
-        row[f"inside_{source}_prey"] = float(np.mean([v for k, v in inside.items() if k.startswith("agent")]))
-        row[f"contacts_per_1000_{source}"] = e[source]["contacts_per_1000"]
-    for key in ("intrinsic_ratio", "intrinsic_ratio_last_fifth"):
-        for role, prefix in (("predator", "adversary"), ("prey", "agent")):
-            values = [v for k, v in e[key].items() if k.startswith(prefix) and v is not None]
-            if values:  # none: no curiosity, or no extrinsic reward to compare with
-                row[f"{key}_{role}"] = float(np.mean(values))
-    return row
-
-
-def group_results(specs: list[RunSpec], summaries: list[dict]) -> dict:
-    """Per group: every seed's test returns (in every test setting its ``tests.json`` holds), training-time
-    mean returns, the wall time and, for runs that recorded them, the exploration diagnostics. Reads only."""
-    groups: dict = {}
-    for spec, s in zip(specs, summaries):
-        rows = read_metrics(spec.out)
-        train = {k: float(np.mean([r[f"train_return_{k}"] for r in rows])) for k in s["test"]["per_agent"]}
-        g = groups.setdefault(spec.out.parent.name, {"seeds": [], "test_prey": [], "test_predator": [],
-                                                     "train_prey": [], "train_predator": [], "train_seconds": []})
-        g["seeds"].append(s["seed"])
-        g["test_prey"].append(s["test"]["prey"])
-        g["test_predator"].append(float(np.mean(s["test"]["predator_each"])))
-        g["train_prey"].append(float(np.mean([v for k, v in train.items() if k.startswith("agent")])))
-        g["train_predator"].append(float(np.mean([v for k, v in train.items() if k.startswith("adversary")])))
-        g["train_seconds"].append(s["train_seconds"])
-        tested = read_json(spec.out / TESTS, dict, "delete it: reproduce tests the run again") if (spec.out / TESTS).exists() else {}
-        settings = tested.get("settings", {})
-        for key, setting in SETTING_KEYS.items():  # runs not yet tested in a setting leave its columns out
-            if setting in settings:
-                g.setdefault(f"{key}_prey", []).append(settings[setting]["prey"])
-                g.setdefault(f"{key}_predator", []).append(float(np.mean(settings[setting]["predator_each"])))
-        if "exploration" in s:
-            for k, v in exploration_row(s).items():
-                g.setdefault(f"exploration_{k}", []).append(v)
-    return groups
-
-
-def format_table(name: str, groups: dict, key: str = "test") -> str:
-    """The paper's table beside ours: mean [95% CI] over seeds, prey and each predator (``key``: TABLE_KEYS)."""
-    exp = EXPERIMENTS[name]
-    lines = [f"{name}: mean episode return over {TABLE_KEYS[key]}, mean +/- 95% CI over seeds",
-             f"  {'':24s} {'prey (paper)':>13s} {'prey (ours)':>20s} {'predator (paper)':>17s} "
-             f"{'predator (ours)':>18s} {'s / run':>8s} seeds"]
-    for label, group in exp.columns.items():
-        g = groups[group]
-        paper = exp.paper.get(label)
-        if f"{key}_prey" not in g:  # results merged from a folder written before this setting was tabled
-            lines.append(f"  {label:24s} (not tested in this setting: run reproduce again)")
-            continue
-        prey, pred = ci95(g[f"{key}_prey"]), ci95(g[f"{key}_predator"])
-        paper_prey, paper_pred = (f"{paper[0]:13.2f}", f"{paper[1]:17.2f}") if paper else (" " * 13, " " * 17)
-        lines.append(
-            f"  {label:24s} {paper_prey} {prey[0]:11.2f} +/- {prey[1]:6.2f} "
-            f"{paper_pred} {pred[0]:9.2f} +/- {pred[1]:5.2f} "
-            f"{np.mean(g['train_seconds']):8.1f} {len(g['seeds'])}")
-    return "\n".join(lines)
-
-
-def format_exploration(name: str, groups: dict) -> str:
-    """Where each column's stored transitions ended and how loud its curiosity was (means over seeds);
-    empty when no run of the experiment recorded the diagnostics."""
-    exp = EXPERIMENTS[name]
-    cols = [("inside_episode_predator", "in, ep, pred"), ("inside_episode_prey", "in, ep, prey"),
-            ("inside_explore_predator", "in, ex, pred"), ("inside_explore_prey", "in, ex, prey"),
-            ("contacts_per_1000_episode", "contacts/1k ep"), ("contacts_per_1000_explore", "contacts/1k ex"),
-            ("intrinsic_ratio_predator", "ratio pred"), ("intrinsic_ratio_prey", "ratio prey"),
-            ("intrinsic_ratio_last_fifth_predator", "ratio pred, last 1/5")]
-    rows = [(label, groups[g]) for label, g in exp.columns.items() if f"exploration_{cols[0][0]}" in groups[g]]
-    if not rows:
-        return ""
-    lines = [f"{name}: exploration diagnostics, mean over seeds (in: fraction of stored transitions ending inside "
-             "the arena; ep: the policy's episodes; ex: exploration phases; ratio: intrinsic / |extrinsic| reward)",
-             f"  {'':24s} " + " ".join(f"{h:>14s}" for _, h in cols)]
-    for label, g in rows:
-        cells = []
-        for key, _ in cols:
-            values = g.get(f"exploration_{key}")  # a mean over the seeds that have it
-            cells.append(f"{np.mean(values):14.3f}" if values else f"{'':>14s}")
-        lines.append(f"  {label:24s} " + " ".join(cells))
-    return "\n".join(lines)
-
-
-def experiment_text(name: str, groups: dict) -> str:
-    """Every table of one experiment, as results.md holds them."""
-    parts = [format_table(name, groups, key) for key in TABLE_KEYS]
-    exploration = format_exploration(name, groups)
-    return "\n\n".join(parts + ([exploration] if exploration else []))
 
 
 def plan(names, seeds: int, preset: str, out: str | Path, smoke: bool) -> list[RunSpec]:
@@ -261,7 +146,7 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    from igx_lite.plots import plot_experiment, plot_intrinsic
+    from igx_lite.experiments.figures import plot_experiment, plot_intrinsic
 
     by_group: dict = {}
     for spec in specs:
@@ -282,12 +167,12 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
 def write_recordings(specs: list[RunSpec], folder: Path) -> None:
     """A short recording of test episodes of seed 0's trained policy, for every group of this regime
     (``<group>.rrd``), and one sampled test episode under full observability (``<group>_full_view.rrd``)."""
-    from igx_lite.curiosity import play_with_curiosity
     from igx_lite.env import TagGame
-    from igx_lite.recording import write_episodes
+    from igx_lite.lab.run_folder import load_model
     from igx_lite.rollout import play_episode
-    from igx_lite.runs import load_model
     from igx_lite.train_config import TEST_SEED
+    from igx_lite.viz.curiosity_maps import play_with_curiosity
+    from igx_lite.viz.recording import write_episodes
 
     for spec in specs:
         if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live
@@ -324,7 +209,7 @@ def write_training_recording(out: str | Path = "data", preset: str = "default", 
     ``out/<preset>/recordings/training_<group>.rrd`` (skipped when it exists). The run is the committed
     one (same config and seed): its metrics must equal that run's metrics.csv, which is checked."""
     from igx_lite.train import Trainer
-    from igx_lite.training_recording import TrainingRecorder
+    from igx_lite.viz.training_recording import TrainingRecorder
 
     group, seed, every = TRAINING_RECORDING
     path = Path(out) / preset / "recordings" / f"training_{group}.rrd"

@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from igx_lite.experiments import LIVE_ETA, LIVE_RATIO_BAND, group_config
-from igx_lite.files import atomic_write_json, provenance
-from igx_lite.runner import RunSpec, run_all
+from igx_lite.experiments.paper import LIVE_ETA, LIVE_RATIO_BAND, group_config
+from igx_lite.lab.files import atomic_write_json
+from igx_lite.lab.provenance import provenance
+from igx_lite.lab.sweep import RunSpec, run_all
 
 PILOT_ETAS = (0.01, 0.03, 0.1, 0.3)
 """Candidate curiosity scales, a factor of about 3 apart."""
@@ -28,7 +29,7 @@ PILOT_SEEDS = (900, 901)
 
 
 def pilot_specs(out: Path, smoke: bool = False) -> list[RunSpec]:
-    from igx_lite.reproduce import smoke_config
+    from igx_lite.experiments.sweeps import smoke_config
 
     specs = []
     for eta in PILOT_ETAS:
@@ -87,6 +88,6 @@ def reproduce_pilot(out: str | Path = "data", workers: int = 2, smoke: bool = Fa
     print(f"chosen: eta = {chosen} (band {LIVE_RATIO_BAND}); the live preset uses LIVE_ETA = {LIVE_ETA}"
           + (" (no eta has a ratio on every pilot seed: nothing to choose from)" if chosen is None else ""))
     if not smoke and chosen != LIVE_ETA:
-        print(f"warning: the pilot chose {chosen}, not LIVE_ETA = {LIVE_ETA}: update igx_lite.experiments.LIVE_ETA")
+        print(f"warning: the pilot chose {chosen}, not LIVE_ETA = {LIVE_ETA}: update igx_lite.experiments.paper.LIVE_ETA")
     print(f"wrote {path}")
     return record

@@ -47,7 +47,8 @@ def learning_step(method: str = "maddpg", seed: int = 0, threads: int = 1):
     """A function that runs the learning work of one environment step of the per-step regime, on the
     buffer filled by the policies' own play up to the warm-up, and the trainer it belongs to."""
     from igx_lite.maddpg import PRESETS
-    from igx_lite.train import Trainer, TrainConfig
+    from igx_lite.train import Trainer
+    from igx_lite.train_config import TrainConfig
 
     config = TrainConfig(method=method, episodes=1_000, seed=seed, maddpg=PRESETS["per-step"], threads=threads)
     trainer = Trainer(config)
@@ -192,7 +193,7 @@ def bench_floor(methods=("maddpg", "icm"), seed: int = 0, threads: int = 1, roun
 
 
 def format_floor(record: dict) -> str:
-    from igx_lite.files import machine
+    from igx_lite.lab.provenance import machine
 
     first = next(iter(record["methods"].values()))
     lines = [f"the learning work of one step of the per-step regime (a batch of {first['batch']} drawn, the "

@@ -5,7 +5,7 @@
 * :class:`SeriesLayer`: one time series, e.g. an agent's detachment at every evaluation;
 * :class:`TextLayer`: a Markdown document, e.g. a legend.
 
-Hand them to :func:`igx_lite.recording.write_episodes` as ``layers=[...]``. Every layer
+Hand them to :func:`igx_lite.viz.recording.write_episodes` as ``layers=[...]``. Every layer
 sits on the ``global_step`` timeline, and on ``episode`` where it names one; none
 relies on rerun's automatic ``log_time``. Positions are stored with y negated, as
 everything in the arena (see :func:`view_xy`): rerun's 2D views put +y down.

@@ -1,5 +1,5 @@
 """The verdicts of experiments 1-3: is one column of a table above another, above random play, near the
-paper? (notebooks 04-06; the tables and figures they judge are :mod:`igx_lite.report`'s).
+paper? (notebooks 04-06; the tables and figures they judge are :mod:`igx_lite.experiments.report`'s).
 
 The rule (notebook 04, section 6): a difference counts as *shown* when the two 95% t-intervals over seeds
 lie apart (:func:`apart`); Welch's t-test (``scipy.stats.ttest_ind``) and a seed-by-seed count are printed
@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from igx_lite.reproduce import ci95
-from igx_lite.statistics import compare_seeds
+from igx_lite.experiments.statistics import ci95, compare_seeds
 
 WORDS = {1: "HIGHER", -1: "LOWER", 0: "NOT DISTINGUISHABLE"}
 AGAINST_RANDOM = {1: "better than random", -1: "worse than random", 0: "not distinguishable from random"}
@@ -66,7 +65,7 @@ def compare_values(a_label, va, seeds_a, b_label, vb, seeds_b, what: str) -> Ver
 
 
 class Verdicts:
-    """The verdict methods of :class:`igx_lite.report.Report`, which inherits them: they read what the
+    """The verdict methods of :class:`igx_lite.experiments.report.Report`, which inherits them: they read what the
     report loaded (``exp``: the experiment's columns and the paper's numbers, ``groups``: one value per seed,
     ``random_play``, ``cross``, ``pairing``, ``paper_seconds``)."""
 

@@ -5,7 +5,7 @@ skipped; unfinished ones (a checkpoint) resume where they stopped; the rest
 start. Runs go to a pool of worker processes (torch limited to one thread each:
 on 2 cores that was faster than threads). The executor is a parameter: an executor
 whose workers do not share this disk (``shares_files = False``: a Ray cluster,
-:mod:`igx_lite.cluster`) takes each run whole (``submit_run``) and writes the files
+:mod:`igx_lite.lab.cluster`) takes each run whole (``submit_run``) and writes the files
 that come back into the run's folder here. Pool workers end with the process that started them
 (:func:`die_with_parent`): a killed sweep leaves no process behind.
 """
@@ -25,8 +25,8 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from igx_lite.files import read_json
-from igx_lite.runs import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
+from igx_lite.lab.files import read_json
+from igx_lite.lab.run_folder import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
 from igx_lite.train_config import TrainConfig
 
 PR_SET_PDEATHSIG = 1

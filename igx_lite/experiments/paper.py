@@ -21,10 +21,12 @@ from tqdm.auto import tqdm
 
 from dataclasses import dataclass, replace
 
-from igx_lite.env import CATCH_REWARD, ConfigError, GameConfig
-from igx_lite.files import atomic_write_json, provenance
+from igx_lite.env import ConfigError, GameConfig
+from igx_lite.evaluate import role_returns
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
+from igx_lite.lab.files import atomic_write_json
+from igx_lite.lab.provenance import provenance
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.rollout import random_play
 from igx_lite.train_config import TrainConfig
@@ -138,17 +140,14 @@ BASELINE_SETTINGS = {"long": GameConfig(max_steps=100), "short": GameConfig(max_
 
 
 def summarize_returns(returns: np.ndarray, n_predators: int) -> dict:
-    """Mean, spread and a 95% confidence interval of episode returns (episodes, n_agents).
+    """Mean, spread and a 95% confidence interval of episode returns (episodes, n_agents), by role
+    (:func:`igx_lite.evaluate.role_returns` counts the catches and the prey's boundary penalty).
 
     The interval is mean +/- 1.96 standard errors (normal approximation; fine for
-    hundreds of episodes). Catches and the prey's boundary penalty follow from the
-    rules: every predator gets +10 per predator-prey contact, the prey pays 10 per
-    contact plus the penalty.
+    hundreds of episodes).
     """
     n = len(returns)
-    predator, prey = returns[:, 0], returns[:, n_predators:].mean(axis=1)  # prey: the mean over prey
-    contacts = predator / CATCH_REWARD
-    penalty = -returns[:, n_predators:].sum(axis=1) - predator  # every prey's penalty, together
+    roles = role_returns(returns, n_predators)
 
     def stats(x: np.ndarray) -> dict:
         sem = x.std(ddof=1) / math.sqrt(n) if n > 1 else float("nan")
@@ -157,11 +156,11 @@ def summarize_returns(returns: np.ndarray, n_predators: int) -> dict:
 
     return {
         "episodes": n,
-        "prey": stats(prey),
-        "predator_each": stats(predator),
-        "contacts_per_episode": stats(contacts),
-        "episodes_with_a_catch": float((contacts > 0).mean()),
-        "prey_boundary_penalty": stats(penalty),
+        "prey": stats(roles["prey"]),
+        "predator_each": stats(roles["predator_each"]),
+        "contacts_per_episode": stats(roles["contacts_per_episode"]),
+        "episodes_with_a_catch": float((roles["contacts_per_episode"] > 0).mean()),
+        "prey_boundary_penalty": stats(roles["prey_boundary_penalty"]),
     }
 
 

@@ -11,7 +11,7 @@
 A folder with ``summary.json`` holds a finished run; one with a checkpoint and no summary,
 an unfinished run that ``resume=True`` continues exactly. A finished run needs no checkpoint
 (replay buffer, critics and optimiser state: tens of MB), so it is deleted after the summary is written. While a run writes, it holds
-the folder's lock (``DIR/.lock``, :mod:`igx_lite.locks`): a second writer is refused.
+the folder's lock (``DIR/.lock``, :mod:`igx_lite.lab.files`): a second writer is refused.
 """
 
 from __future__ import annotations
@@ -21,13 +21,14 @@ import io
 import json
 from pathlib import Path
 
-from igx_lite.budget import check_fits
-from igx_lite.checkpoint import CheckpointError, config_differences, load_checkpoint, save_checkpoint
+from igx_lite.checkpoint import (CheckpointError, FileError, atomic_write_bytes, config_differences, load_checkpoint,
+                                 save_checkpoint)
 from igx_lite.diagnostics import intrinsic_ratio
-from igx_lite.files import (FileError, atomic_write_bytes, atomic_write_json, check_output_folder, provenance,
-                            read_json, remove_temporaries)
-from igx_lite.locks import folder_lock
-from igx_lite.train import Trainer, TrainConfig
+from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
+from igx_lite.lab.memory import check_fits
+from igx_lite.lab.provenance import provenance
+from igx_lite.train import Trainer
+from igx_lite.train_config import TrainConfig
 
 CHECKPOINT, METRICS, SUMMARY, MODEL, TESTS = "checkpoint.pt", "metrics.csv", "summary.json", "model.pt", "tests.json"
 TEST_SETTINGS = {
@@ -155,7 +156,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
         "exploration": exploration_summary(trainer),
         "resumed_at_episode": resumed_at or None,
         "config": config.to_dict(),
-        "provenance": provenance(command or "igx_lite.runs.train_run", threads=config.threads),
+        "provenance": provenance(command or "igx_lite.lab.run_folder.train_run", threads=config.threads),
     }
     atomic_write_json(out / SUMMARY, summary)
     checkpoint.unlink(missing_ok=True)  # the run is finished: nothing left to resume
@@ -186,7 +187,7 @@ def evaluate_settings(out: str | Path, command: list[str] | str | None = None) -
     for name in missing:
         view_radius, actions = TEST_SETTINGS[name]
         record["settings"][name] = trainer.test(view_radius=view_radius, actions=actions)
-    record["provenance"] = provenance(command or "igx_lite.runs.evaluate_settings", threads=trainer.config.threads)
+    record["provenance"] = provenance(command or "igx_lite.lab.run_folder.evaluate_settings", threads=trainer.config.threads)
     atomic_write_json(path, record)
     return record
 

@@ -5,7 +5,7 @@ baseline, and gives the tables, the per-seed figure and the verdicts. A notebook
 from it; what differs between experiments is only what the notebook asks of it.
 
 Its verdicts (is a column above another, above random play, near the paper?) are the methods it
-inherits from :class:`igx_lite.verdicts.Verdicts`.
+inherits from :class:`igx_lite.experiments.verdicts.Verdicts`.
 """
 
 from __future__ import annotations
@@ -16,13 +16,15 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from igx_lite.experiments import EXPERIMENTS, TEST_EPISODES, group_config
-from igx_lite.files import read_json
-from igx_lite.palette import method_color
-from igx_lite.reproduce import ci95, group_results, load_results
-from igx_lite.runner import RunSpec
-from igx_lite.runs import RunFolderError, load_model
-from igx_lite.verdicts import Verdicts
+from igx_lite.experiments.paper import EXPERIMENTS, TEST_EPISODES, group_config
+from igx_lite.experiments.statistics import ci95
+from igx_lite.experiments.sweeps import load_results
+from igx_lite.experiments.tables import group_results
+from igx_lite.experiments.verdicts import Verdicts
+from igx_lite.lab.files import read_json
+from igx_lite.lab.run_folder import RunFolderError, load_model
+from igx_lite.lab.sweep import RunSpec
+from igx_lite.viz.palette import method_color
 
 PAPER_SECONDS = {  # seconds per run the paper reports (Intel Core i5-8265, 8 GB): experiment 1's runs
     "exp1": {"ICM": 18005, "I-Go-Explore": 15805},
@@ -115,7 +117,7 @@ class Report(Verdicts):
 
     def gradient_steps_text(self) -> str:
         """Gradient steps per run in each MADDPG preset, at each of the experiment's episode lengths (interpretation 1)."""
-        from igx_lite.experiments import EPISODES
+        from igx_lite.experiments.paper import EPISODES
         from igx_lite.maddpg import PRESETS
 
         lines = []
@@ -194,8 +196,8 @@ class Report(Verdicts):
                 for s in self.groups[group]["seeds"]]
 
     def settings_table(self) -> str:
-        """Per column and test setting (igx_lite.runs.TEST_SETTINGS): each seed's prey return, and the means."""
-        from igx_lite.runs import TEST_SETTINGS
+        """Per column and test setting (igx_lite.lab.run_folder.TEST_SETTINGS): each seed's prey return, and the means."""
+        from igx_lite.lab.run_folder import TEST_SETTINGS
 
         lines = [f"{'column':14s} {'setting':18s} {'prey return per seed':>44s} {'boundary penalty':>17s} "
                  f"{'contacts':>9s}  (means)"]

@@ -1,5 +1,5 @@
-"""Figures the notebooks and ``reproduce`` share (matplotlib; colours from :mod:`igx_lite.palette`,
-bands from :func:`igx_lite.statistics.curve_band`)."""
+"""Figures the notebooks and ``reproduce`` share (matplotlib; colours from :mod:`igx_lite.viz.palette`,
+bands from :func:`igx_lite.experiments.statistics.curve_band`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from igx_lite.env import GameState, Scene
-from igx_lite.palette import agent_colors, method_color, role_names
-from igx_lite.statistics import curve_band
+from igx_lite.experiments.statistics import curve_band
+from igx_lite.viz.palette import agent_colors, method_color, role_names
 
 
 def draw_world(ax, scene: Scene, state: GameState, highlight: int | None = None) -> None:
@@ -22,7 +22,7 @@ def draw_world(ax, scene: Scene, state: GameState, highlight: int | None = None)
 
 
 def plot_curiosity_maps(maps: dict, scene: Scene, state: GameState, vmax: float | None = None):
-    """One panel per map (title -> :class:`~igx_lite.curiosity.CuriosityMap`), on a shared colour scale."""
+    """One panel per map (title -> :class:`~igx_lite.viz.curiosity_maps.CuriosityMap`), on a shared colour scale."""
     vmax = vmax if vmax is not None else max(float(np.max(m.values)) for m in maps.values())
     fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps), 3.8), squeeze=False)
     for ax, (title, m) in zip(axes[0], maps.items()):
@@ -72,7 +72,7 @@ BAND = f"line: mean over seeds, band: 95% bootstrap interval of the mean; smooth
 
 
 def plot_experiment(experiment, runs_by_label: dict):
-    """Evaluation returns of the prey and of a predator over training, one colour per method (igx_lite.palette)."""
+    """Evaluation returns of the prey and of a predator over training, one colour per method (igx_lite.viz.palette)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for label, runs in runs_by_label.items():
         color = method_color(label)
@@ -91,7 +91,7 @@ def plot_experiment(experiment, runs_by_label: dict):
 
 def plot_intrinsic(experiment, runs_by_label: dict):
     """Each agent's mean intrinsic reward over training (the paper's figure), for the methods that have one;
-    agents in their colours of igx_lite.palette."""
+    agents in their colours of igx_lite.viz.palette."""
     labels = [lb for lb, runs in runs_by_label.items() if "intrinsic_reward_agent_0" in runs[0][0]]
     if not labels:
         return None

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import torch
 
-from igx_lite.runner import RunSpec, run_all
-from igx_lite.runs import MODEL, SUMMARY, RunFolderError, read_metrics, read_summary
+from igx_lite.lab.run_folder import MODEL, SUMMARY, RunFolderError, read_metrics, read_summary
+from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.train_config import TrainConfig
 
 SAME_KEYS = ("test", "exploration", "env_steps", "explore_steps", "updates")

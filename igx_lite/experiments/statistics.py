@@ -90,46 +90,9 @@ def probability_of_improvement(x, y) -> float:
     return float(stats.mannwhitneyu(x, y).statistic / (len(x) * len(y)))
 
 
-def analyse_exp4(measures: dict, primary: tuple, secondary: tuple, alpha: float = 0.05) -> dict:
-    """Per arm: mean, IQM with its bootstrap interval, AUC and first reliable catch; the primary comparison
-    (Welch, with the probability of improvement and the smallest detectable difference) and the
-    secondary ones, Holm-corrected together (statsmodels.stats.multitest)."""
-    from statsmodels.stats.multitest import multipletests
-
-    def values(label, key):
-        return [m[key] for m in measures[label]]
-
-    arms = {}
-    for label, runs in measures.items():
-        if not runs:
-            continue
-        x = values(label, "test_contacts")
-        arms[label] = {"n": len(x), "mean": float(np.mean(x)), "iqm": iqm(x), "iqm_ci": bootstrap_ci(iqm, x),
-                       "auc_mean": float(np.mean(values(label, "auc"))),
-                       "first_catch_median": float(np.median(values(label, "first_reliable_catch")))}
-
-    def compare(a, b, key):
-        va, vb = values(a, key), values(b, key)
-        if len(va) < 2 or len(vb) < 2:
-            nan = float("nan")
-            return {"a": a, "b": b, "measure": key, "difference": nan, "p": nan, "detectable": nan, "n": [len(va), len(vb)]}
-        c = compare_seeds(va, vb, alpha)
-        return {"a": a, "b": b, "measure": key, "difference": c["difference"], "p": c["p"],
-                "detectable": c["detectable"], "n": [len(va), len(vb)]}
-
-    p = compare(*primary, "test_contacts")
-    x, y = values(primary[0], "test_contacts"), values(primary[1], "test_contacts")
-    p["poi"] = probability_of_improvement(x, y) if x and y else float("nan")
-    p["poi_ci"] = bootstrap_ci(probability_of_improvement, x, y) if len(x) > 1 and len(y) > 1 else (p["poi"], p["poi"])
-    p["verdict"] = ("no data" if not np.isfinite(p["p"]) else
-                    ("HELPS" if p["difference"] > 0 else "HURTS") if p["p"] < alpha else
-                    f"NO DETECTABLE EFFECT (detectable at this power: {p['detectable']:.2f} catches per episode)")
-    rest = [compare(a, b, key) for a, b, key in secondary]
-    ps = [r["p"] for r in rest]
-    finite = [k for k, v in enumerate(ps) if np.isfinite(v)]
-    holm = multipletests([ps[k] for k in finite], alpha=alpha, method="holm")[1] if finite else []
-    for r in rest:
-        r["p_holm"] = float("nan")
-    for k, v in zip(finite, holm):
-        rest[k]["p_holm"] = float(v)
-    return {"arms": arms, "primary": p, "secondary": rest}
+def ci95(values) -> tuple[float, float]:
+    """Mean and half-width of a 95% confidence interval of the mean (Student's t over seeds)."""
+    x = np.asarray(values, dtype=float)
+    if len(x) < 2:
+        return float(x.mean()), float("nan")
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))

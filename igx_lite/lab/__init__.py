@@ -1,0 +1,15 @@
+"""The lab: running, keeping and checking runs (plumbing, not the method).
+
+- ``run_folder``: one run's folder (train it, resume it, read it back: metrics.csv, summary.json, model.pt)
+- ``sweep``: many runs at once (``RunSpec``, ``run_all`` on a process pool or any executor)
+- ``cluster``: the same sweeps on a Ray cluster
+- ``files``: checked JSON reads and writes, output folders, one writer per folder (locks)
+- ``provenance``: the command, commit, machine and versions written beside every result
+- ``memory``: what a run asks of the machine, checked before a run folder builds its trainer
+- ``recheck``: retrain finished runs from their summaries and compare
+- ``bench``, ``floor``: benchmarks
+- ``cli``: the command line (``python -m igx_lite``)
+
+May import: the method (the modules at the top of ``igx_lite``) and the lab itself. Only ``cli``, where a
+user reaches every room, imports the other rooms, inside its commands.
+"""

@@ -1,0 +1,407 @@
+"""The command line: ``python -m igx_lite {train,reproduce,recheck,bench} ...`` (``--help`` on each).
+
+Its options are made from the config dataclasses, so the command line and Python expose the same fields:
+every field of :class:`~igx_lite.env.GameConfig`, :class:`~igx_lite.maddpg.MADDPGConfig` and the others
+becomes an option (``lr_actor`` -> ``--lr-actor``), with the field's docstring as its help. The command
+line is the one module of ``lab/`` that calls into every room (inside its commands): it is where a user
+reaches them all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import contextlib
+import dataclasses
+import inspect
+import os
+import sys
+import textwrap
+import typing
+
+from igx_lite.checkpoint import FileError, WriteError
+from igx_lite.env import ConfigError, GameConfig
+from igx_lite.experiments.paper import EXPERIMENTS, REGIMES, regime_configs
+from igx_lite.goexplore import GoExploreConfig
+from igx_lite.icm import ICMConfig
+from igx_lite.lab.memory import MEMORY_SHARE, THREADS_PER_CORE, total_memory
+from igx_lite.maddpg import PRESETS, MADDPGConfig
+from igx_lite.train_config import MAX_SEED, METHODS, PREY, TEST_ACTIONS, TrainConfig
+
+INT64_MAX = 2**63 - 1
+"""The largest integer an option takes: what numpy and torch hold in one int64."""
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring written under each field of a dataclass (read from its source)."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
+            docs[node.target.id] = " ".join(str(after.value.value).split())
+    return docs
+
+
+def _parse_value(kind):
+    def parse(text: str):  # argparse names a failed conversion by this function's __name__
+        if kind is bool:
+            if text.lower() not in ("1", "0", "true", "false", "yes", "no"):
+                raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+            return text.lower() in ("1", "true", "yes")
+        if kind == "optional_float":  # a number, or "none"
+            return None if text.lower() == "none" else float(text)
+        value = kind(text)
+        if kind is int and abs(value) > INT64_MAX:
+            raise argparse.ArgumentTypeError(f"expected an integer of at most 2^63 - 1, got {text!r}")
+        return value
+
+    parse.__name__ = {"optional_float": "number or 'none'", bool: "true/false"}.get(kind, getattr(kind, "__name__", "value"))
+    return parse
+
+
+def add_config_options(parser: argparse.ArgumentParser, cls: type, title: str, skip=(), rename=None) -> list[str]:
+    """Add ``--field`` options for every field of ``cls`` (defaults None = keep the config's default)."""
+    group = parser.add_argument_group(title)
+    docs, hints, rename = field_docs(cls), typing.get_type_hints(cls), rename or {}
+    names = []
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        hint = hints[f.name]
+        optional_float = set(typing.get_args(hint)) == {float, type(None)}
+        kind = "optional_float" if optional_float else (int if hint is int else float if hint is float else bool if hint is bool else str)
+        flag = "--" + rename.get(f.name, f.name).replace("_", "-")
+        group.add_argument(flag, dest=f"{cls.__name__}.{f.name}", type=_parse_value(kind), default=None,
+                           metavar=f.name.upper(), help=f"{docs.get(f.name, '')} (default: {f.default})")
+        names.append(f.name)
+    return names
+
+
+def config_overrides(args: argparse.Namespace, cls: type) -> dict:
+    """The fields of ``cls`` given on the command line."""
+    prefix = cls.__name__ + "."
+    return {k[len(prefix):]: v for k, v in vars(args).items() if k.startswith(prefix) and v is not None}
+
+
+TRAIN_DOCS = field_docs(TrainConfig)
+BASELINE_BYTES_PER_EPISODE = 64
+"""Memory of one random-play episode's returns (4 agents x 8 bytes, twice: returns and statistics)."""
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if not 1 <= value <= INT64_MAX:
+        raise argparse.ArgumentTypeError(f"expected a positive integer of at most 2^63 - 1, got {text!r}")
+    return value
+
+
+def bounded_int(low: int, high: int, why: str = ""):
+    """An argparse type: an integer in low..high (``why`` says where the bound comes from)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}{why}, got {text!r}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def view_radius(text: str) -> float | None:
+    """An argparse type: a positive finite view radius, or none (full observability)."""
+    try:
+        return GameConfig(view_radius=text if text.strip().lower() == "none" else float(text)).view_radius
+    except (ValueError, ConfigError):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number or none, got {text!r}") from None
+
+
+def workers_arg():
+    cores = os.cpu_count() or 1
+    return bounded_int(1, THREADS_PER_CORE * cores, f" ({THREADS_PER_CORE} per core, {cores} cores here)")
+
+
+def baseline_episodes_arg():
+    memory = total_memory() or INT64_MAX
+    return bounded_int(1, int(MEMORY_SHARE * memory) // BASELINE_BYTES_PER_EPISODE, " (what this machine's memory holds)")
+
+
+def reproduce_target(text: str) -> str:
+    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4"]
+    if text not in allowed:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
+    return text
+
+
+def add_executor_options(parser: argparse.ArgumentParser, prefix: str = "") -> None:
+    """--executor and --address: where the runs of a sweep train (igx_lite.lab.cluster)."""
+    from igx_lite.lab.cluster import EXECUTORS
+
+    parser.add_argument("--executor", choices=EXECUTORS, default="process",
+                        help=f"{prefix}process: a pool of --workers processes here (the default); ray: the CPUs of a Ray "
+                        "cluster, sharing no files with this machine (README, 'On a cluster')")
+    parser.add_argument("--address", default=None, metavar="auto|HOST:PORT|local",
+                        help=f"{prefix}with --executor ray: the cluster (auto, the default: the one `ray start --head` "
+                        "started here; HOST:PORT: its head; local: a cluster of --workers CPUs in this process)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m igx_lite",
+        description="igx_lite: MADDPG, ICM and I-Go-Explore on partially observable predator-prey.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
+    bench.add_argument("what", choices=["env", "train", "learn", "floor"],
+                       help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
+                       "learn: several seeds trained, then played against random agents; floor: one per-step "
+                       "learning step against the time of its own matrix multiplies alone")
+    bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
+                       help="train/learn: MADDPG preset (default: %(default)s)")
+    bench.add_argument("--episodes", type=positive_int, default=None,
+                       help="train/learn: training episodes (default: 500; train with per-step: 20)")
+    bench.add_argument("--method", nargs="+", choices=list(METHODS), default=None,
+                       help="train, floor: the methods to time; learn: the method to train (the first) "
+                       "(default: maddpg; floor: maddpg icm)")
+    bench.add_argument("--threads", type=positive_int, default=1, help="train, floor: torch threads (default: 1)")
+    bench.add_argument("--rounds", type=bounded_int(2, 10_000), default=15,
+                       help="floor: alternating rounds of the floor and the step; the median ratio counts (default: 15)")
+    bench.add_argument("--seeds", type=positive_int, default=3, help="learn: seeds per preset (default: 3)")
+    bench.add_argument("--workers", type=workers_arg(), default=2, help="learn: parallel runs (default: 2)")
+    add_executor_options(bench, "learn: ")
+    bench.add_argument("--out", default="data/maddpg_learning", help="learn: folder of the runs (default: %(default)s)")
+    bench.add_argument("--view-radius", type=view_radius, default="0.5", help="learn: view radius, or none (default: %(default)s)")
+    bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
+    bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
+    bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
+                       help="seed of the random actions and resets (default 0)")
+
+    train = commands.add_parser(
+        "train",
+        help="train one run (MADDPG, MADDPG + ICM, I-Go-Explore) and write metrics, policies and summary into --out",
+        description="Train one run and write DIR/metrics.csv (one row per evaluation), DIR/model.pt (the policies) "
+        "and DIR/summary.json; DIR/checkpoint.pt, written while it trains, lets --resume continue a killed run "
+        "and is deleted once the run finishes. Options not given keep the paper's defaults.",
+    )
+    train.add_argument("--method", default="maddpg", choices=list(METHODS), help="which method trains (default: %(default)s)")
+    train.add_argument("--episodes", type=positive_int, default=500, help="training episodes (default: %(default)s, the paper's)")
+    train.add_argument("--seed", type=int, default=0, help="run seed, 0..999 (default: %(default)s)")
+    train.add_argument("--out", required=True, metavar="DIR", help="run folder to write (must be new, or --resume)")
+    train.add_argument("--preset", default="default", choices=list(REGIMES),
+                       help="default = one update per 100 steps (the paper's text, Lowe et al.); "
+                       "per-step = one update per step (the paper's timing); live, per-step-live = the same with "
+                       "curiosity and exploration phases that reach the game (igx_lite.experiments.paper.LIVE_ICM, "
+                       "LIVE_GOEXPLORE); options below override the preset (default: %(default)s)")
+    train.add_argument("--resume", action="store_true", help="continue the unfinished run in --out from its checkpoint")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    for name in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads"):
+        default = TrainConfig.__dataclass_fields__[name].default
+        train.add_argument("--" + name.replace("_", "-"), type=positive_int, default=default, help=TRAIN_DOCS[name] + " (default: %(default)s)")
+    train.add_argument("--test-view-radius", default="train", metavar="RADIUS",
+                       help=TRAIN_DOCS["test_view_radius"] + " (default: %(default)s)")
+    train.add_argument("--prey", default="learned", choices=list(PREY), help=TRAIN_DOCS["prey"] + " (default: %(default)s)")
+    train.add_argument("--prey-model", default=None, metavar="MODEL", help=TRAIN_DOCS["prey_model"])
+    train.add_argument("--test-actions", default="greedy", choices=list(TEST_ACTIONS),
+                       help=TRAIN_DOCS["test_actions"] + " (default: %(default)s)")
+    add_config_options(train, GameConfig, "the game", rename={"max_steps": "steps"})
+    add_config_options(train, MADDPGConfig, "MADDPG (override the preset)")
+    add_config_options(train, ICMConfig, "the curiosity module (methods icm, igx)", rename={"hidden": "icm_hidden", "lr": "icm_lr", "grad_clip": "icm_grad_clip"})
+    add_config_options(train, GoExploreConfig, "the exploration phase (method igx)")
+
+    repro = commands.add_parser(
+        "reproduce",
+        help="run the paper's experiments (several seeds, both cores) and write results under data/",
+        description="Run every run the named experiments need, one process per run (finished runs are skipped, "
+        "unfinished ones resume), then write tables, figures and recordings under OUT/PRESET/. "
+        "'baseline' writes the random-play baselines.",
+    )
+    repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
+                       help="all (the default: exp1 exp2 exp3, exp4 and the baseline), baseline, exp1, exp2, exp3, "
+                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), recording (a "
+                       "training recording of experiment 1's I-Go-Explore, seed 0), or pilot "
+                       "(the live preset's curiosity scale, chosen on pilot seeds)")
+    repro.add_argument("--seeds", type=bounded_int(1, MAX_SEED + 1, f" (run seeds are 0..{MAX_SEED})"), default=None,
+                       help="seeds per run group (default: 5; exp4: 30)")
+    repro.add_argument("--preset", choices=list(REGIMES), default="default",
+                       help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
+                       "live, per-step-live: the same with live curiosity and exploration")
+    repro.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_executor_options(repro)
+    repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
+    repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
+    repro.add_argument("--episodes", type=baseline_episodes_arg(), default=1000, help="baseline: random episodes per setting")
+
+    recheck = commands.add_parser(
+        "recheck",
+        help="retrain finished runs from their summaries and compare with what their folders hold",
+        description="Retrain every finished run named (its config comes from its summary.json) into a scratch "
+        "folder and compare: metrics but wall time, test results, exploration summary and step counts, and "
+        "model.pt where kept. Exit 1 if any run differs.",
+    )
+    recheck.add_argument("runs", nargs="+", metavar="RUN_FOLDER", help="folders holding finished runs (summary.json)")
+    recheck.add_argument("--out", default=None, help="scratch folder for the retrained runs (default: a new temporary folder)")
+    recheck.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_executor_options(recheck)
+    return parser
+
+
+def recheck_command(args: argparse.Namespace) -> int:
+    from igx_lite.lab.recheck import format_recheck, recheck, reproduced
+
+    with sweep_executor(args) as executor:
+        results = recheck(args.runs, scratch=args.out, workers=args.workers, executor=executor)
+    print(format_recheck(results))
+    return 0 if all(reproduced(r) for r in results) else 1
+
+
+def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from igx_lite.lab.run_folder import train_run
+
+    maddpg, icm, goexplore = regime_configs(args.preset)
+    radius = args.test_view_radius
+    if radius.lower() not in ("train", "none"):
+        try:
+            radius = float(radius)
+        except ValueError:
+            parser.error(f"argument --test-view-radius: expected train, none or a number, got {radius!r}")
+    config = TrainConfig(
+        method=args.method,
+        episodes=args.episodes,
+        seed=args.seed,
+        game=GameConfig(**config_overrides(args, GameConfig)),
+        maddpg=dataclasses.replace(maddpg, **config_overrides(args, MADDPGConfig)),
+        icm=dataclasses.replace(icm, **config_overrides(args, ICMConfig)),
+        goexplore=dataclasses.replace(goexplore, **config_overrides(args, GoExploreConfig)),
+        test_view_radius=radius,
+        test_actions=args.test_actions,
+        prey=args.prey,
+        prey_model=args.prey_model,
+        **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
+    )
+    summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
+    test = summary["test"]
+    print(
+        f"{summary['method']} seed {summary['seed']}: {summary['episodes']} episodes in {summary['train_seconds']:.1f} s; "
+        f"test over {test['episodes']} episodes: prey {test['prey']:.2f}, "
+        f"predators {', '.join(f'{v:.2f}' for v in test['predator_each'])}"
+    )
+    print(f"wrote {args.out}/summary.json, metrics.csv, model.pt")
+    return 0
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    from igx_lite.lab import bench
+
+    presets = list(PRESETS) if args.preset == "both" else [args.preset]
+    args.method = args.method or (["maddpg", "icm"] if args.what == "floor" else ["maddpg"])
+    if args.what == "floor":
+        from igx_lite.lab.floor import bench_floor, format_floor
+
+        print(format_floor(bench_floor(methods=tuple(dict.fromkeys(args.method)), threads=args.threads,
+                                        rounds=args.rounds)))
+    elif args.what == "env":
+        print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
+    elif args.what == "train":
+        for method in args.method:
+            for p in presets:
+                episodes = args.episodes or (500 if p == "default" else 20)
+                print(bench.format_train_result(bench.bench_train(p, episodes=episodes, seed=args.seed, method=method,
+                                                                      threads=args.threads)))
+    else:
+        with sweep_executor(args) as executor:
+            record = bench.bench_learn(presets, seeds=args.seeds, episodes=args.episodes or 500, out=args.out,
+                                       workers=args.workers, view_radius=args.view_radius, method=args.method[0],
+                                       executor=executor)
+        print(bench.format_learn_result(record))
+    return 0
+
+
+@contextlib.contextmanager
+def sweep_executor(args: argparse.Namespace):
+    """The executor --executor and --address name (None: the runner's own process pool), shut down after."""
+    from igx_lite.lab.cluster import make_executor
+
+    executor = make_executor(args.executor, args.address, args.workers)
+    try:
+        yield executor
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)  # an interrupt: the cluster's runs of this sweep stop too
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    from igx_lite.experiments.sweeps import plan
+    from igx_lite.lab.files import check_output_folder
+
+    out = args.out or ("runs/smoke" if args.smoke else "data")
+    what = set(args.what) or {"all"}
+    names = [n for n in EXPERIMENTS if n in what or "all" in what]
+    exp4_seeds = args.seeds if "exp4" in what and args.seeds is not None else None  # None: experiment 4's own
+    args.seeds = 5 if args.seeds is None else args.seeds
+    check_output_folder(out)
+    if names:  # every check of the sweep before the cluster's seconds and the baseline's minutes
+        plan(names, args.seeds, args.preset, out, args.smoke)
+    with sweep_executor(args) as executor:
+        reproduce_targets(args, out, what, names, exp4_seeds, executor)
+    return 0
+
+
+def reproduce_targets(args, out: str, what: set, names: list, exp4_seeds: int | None, executor) -> None:
+    """What ``reproduce WHAT...`` asked for, in order, every sweep on ``executor``."""
+    from igx_lite.experiments.paper import reproduce_baselines
+    from igx_lite.experiments.sweeps import reproduce
+
+    if "baseline" in what or "all" in what:
+        reproduce_baselines(episodes=10 if args.smoke else args.episodes, seed=0, out=out, argv=sys.argv)
+    if "pilot" in what:
+        from igx_lite.experiments.pilot import reproduce_pilot
+
+        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke, executor=executor)
+    if names:
+        reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke,
+                  executor=executor)
+    if "recording" in what or "all" in what:
+        from igx_lite.experiments.sweeps import write_training_recording
+
+        write_training_recording(out=out, preset=args.preset, smoke=args.smoke)
+    if "exp4" in what or "all" in what:
+        from igx_lite.experiments.exp4 import SEEDS, reproduce_exp4
+
+        seeds = 2 if args.smoke else exp4_seeds or SEEDS
+        reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
+
+
+COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
+            "reproduce": lambda args, parser: reproduce_command(args),
+            "recheck": lambda args, parser: recheck_command(args)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line; every error the kit foresees is one line on stderr: exit 2 for a bad option
+    or file, 1 for a run that failed (a write, non-finite numbers, memory)."""
+    from igx_lite.checkpoint import CheckpointError
+    from igx_lite.icm import NonFiniteError
+    from igx_lite.lab.cluster import ClusterError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)  # bad arguments: one message, exit 2
+    try:
+        return COMMANDS[args.command](args, parser)
+    except (WriteError, NonFiniteError) as err:
+        parser.exit(1, f"{parser.prog}: error: {err}\n")
+    except (ConfigError, FileError, CheckpointError, ClusterError) as err:
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    except MemoryError:
+        parser.exit(1, f"{parser.prog}: error: out of memory; lower the options that size the run "
+                       "(buffer_size, batch_size, hidden, episodes, steps)\n")
+    except OSError as err:  # a file the kit could not read or write
+        where = f" {err.filename}" if err.filename else ""
+        parser.exit(1, f"{parser.prog}: error:{where}: {err.strerror or err}\n")
+

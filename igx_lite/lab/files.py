@@ -1,0 +1,155 @@
+"""Files and folders of results: checked JSON reads and writes, output folders checked before any work,
+the temporaries a killed write left, the repository's own folder, and one writer per folder (a lock).
+
+Every problem with a file or folder is a :class:`igx_lite.checkpoint.FileError` whose message names the
+file, says what is wrong with it and what to do; the command line prints it as one line.
+
+A run folder or a sweep folder is locked while it is written: the lock is ``<folder>/.lock``, held with
+``filelock`` (an ``flock`` the system drops when the holder dies, so a killed run never leaves a folder
+locked). While it holds the lock, the holder writes who it is into the file, so that a second writer's
+message can name it::
+
+    with folder_lock(out, "run"):
+        ...  # train, write metrics, checkpoint and summary
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import socket
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import filelock
+
+import igx_lite
+from igx_lite.checkpoint import TEMPORARY_SUFFIX, FileError, atomic_write_bytes
+
+
+def atomic_write_json(path: str | Path, obj: Any) -> Path:
+    return atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+def read_json(path: str | Path, kind: type = dict, remedy: str = "delete it, or choose another folder") -> Any:
+    """The JSON value in ``path``, checked to be a ``kind``; a :class:`FileError` saying ``remedy`` if not."""
+    path = Path(path)
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as err:
+        raise FileError(f"cannot read {path}: {err.strerror or err}") from None
+    except (UnicodeDecodeError, ValueError) as err:  # JSONDecodeError is a ValueError
+        raise FileError(f"{path} is not a readable JSON file ({err}): {remedy}") from None
+    if not isinstance(value, kind):
+        raise FileError(f"{path} holds a JSON {type(value).__name__}, expected a {kind.__name__}: {remedy}")
+    return value
+
+
+def check_output_folder(path: str | Path, option: str = "--out") -> None:
+    """Check that ``path`` is, or can become, a folder this process can write into, before any work.
+
+    A :class:`FileError` names ``option`` and the obstacle: a file in the way, or a folder without
+    write permission (tried with a temporary file, which also catches read-only file systems).
+    """
+    path = Path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        if existing.is_symlink():
+            raise FileError(f"{option} {path}: {existing} is a broken link; remove it or choose another folder")
+        existing = existing.parent
+    if not existing.is_dir():
+        where = "is a file" if existing == path else f"lies under {existing}, which is a file"
+        raise FileError(f"{option} {path} {where}; expected a folder: choose another {option}")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise FileError(f"{option} {path}: cannot write into {existing} ({err.strerror or err}); "
+                        f"choose another {option} or fix its permissions") from None
+
+
+def remove_temporaries(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that writes into ``folder`` left when a process was killed mid-write.
+
+    Call it only while holding the folder's lock (:func:`folder_lock`): then no write is in flight.
+    """
+    folder = Path(folder)
+    stale = [p for p in folder.glob(f".*{TEMPORARY_SUFFIX}") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
+
+
+PACKAGE = Path(igx_lite.__file__).resolve().parent
+"""The ``igx_lite`` package's own folder (its rooms are folders inside it)."""
+ROOT_VARIABLE = "IGX_ROOT"
+"""An environment variable naming the repository, for notebooks run from outside it."""
+
+
+def repository_root() -> Path:
+    """The repository that holds ``data/`` and ``notebooks/``: ``$IGX_ROOT`` if set; else the first folder
+    at or above the working directory with a ``pyproject.toml`` and ``igx_lite/``; else the folder above
+    the imported package (an editable install, as ``make venv`` makes). One clear error if none is found."""
+    named = os.environ.get(ROOT_VARIABLE)
+    if named:
+        root = Path(named).expanduser().resolve()
+        if not (root / "igx_lite").is_dir():
+            raise FileNotFoundError(f"{ROOT_VARIABLE}={named!r} is not the igx_lite repository (it has no igx_lite/ folder)")
+        return root
+    here = Path.cwd().resolve()
+    for folder in (here, *here.parents):
+        if (folder / "pyproject.toml").is_file() and (folder / "igx_lite").is_dir():
+            return folder
+    package_parent = PACKAGE.parent
+    if (package_parent / "data").is_dir():
+        return package_parent
+    raise FileNotFoundError(f"cannot find the igx_lite repository above {here}: run from inside it, or set "
+                            f"{ROOT_VARIABLE}=/path/to/the/repository")
+
+
+LOCK = ".lock"
+"""The lock file's name inside the folder it guards."""
+
+
+class FolderLockedError(FileError):
+    """Another process is writing into the folder."""
+
+
+def holder_text() -> str:
+    """Who this process is, as the lock file records it: pid, host, start time and command."""
+    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return f"pid {os.getpid()} on {socket.gethostname()} since {now}: {' '.join(sys.argv) or 'python'}\n"
+
+
+@contextmanager
+def folder_lock(folder: str | Path, what: str = "run") -> Iterator[Path]:
+    """Hold ``folder``'s lock for the block (creating the folder); refuse at once if another process holds it."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK
+    lock = filelock.FileLock(path, timeout=0)
+    try:
+        lock.acquire()
+    except filelock.Timeout:
+        raise FolderLockedError(
+            f"{folder} is being written by another process ({_holder(path)}; lock file {path}): "
+            f"wait for that {what} to end, or choose another folder"
+        ) from None
+    try:
+        with open(path, "w") as f:  # the lock is on the file, not its content: rewriting it is safe
+            f.write(holder_text())
+        yield path
+    finally:
+        lock.release()
+
+
+def _holder(path: Path) -> str:
+    try:
+        text = path.read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        text = ""
+    return text or "holder unknown"
