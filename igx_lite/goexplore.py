@@ -28,9 +28,10 @@ import numpy as np
 from igx_lite.env import N_ACTIONS, ConfigError, GameState, TagGame
 from igx_lite.rollout import replay
 
-DRIVERS = ("round_robin", "prey", "random")
+DRIVERS = ("round_robin", "prey", "random", "predators")
 POLICIES = ("random", "policy", "driver_random")
 RETURNS = ("restore", "replay")
+STARTS = ("archive", "episode_end")
 MAX_SELECTION_POWER = 50.0
 """Above it, 1 / (chosen + 1) ** power underflows to zero for every cell once each has been chosen
 a few hundred thousand times (a float's smallest value is about 1e-308), leaving nothing to select."""
@@ -59,13 +60,18 @@ class GoExploreConfig:
     their current policies, sampled (the paper: "each agent explores"; the live preset)."""
     driver: str = "round_robin"
     """Whose archive chooses the cell: "round_robin" (agent k mod n in phase k), "prey" (the prey's
-    always), "random". Interpretation 1."""
+    always), "random", or "predators" (predator k mod the predators in phase k: the prey never drives, so
+    with ``explore_policy="driver_random"`` it always plays its policy; experiment 5). Interpretation 1."""
     return_by: str = "restore"
     """"restore": put the snapshot back (exactly where a replay lands, and cheap); "replay": reset
     with the cell's seed and replay its joint actions, as the paper says."""
     archive_from_episodes: bool = True
     """Also add the cells the training episodes reach, not only those of exploration phases
     (without: only each episode's reset state, where exploration starts from)."""
+    start: str = "archive"
+    """Where a phase starts: "archive" (Go-Explore: a cell of the driver's archive, chosen and returned to),
+    or "episode_end" (a matched continuation: the phase goes on from the state the training episode ended
+    in, with the same length, actions and arena rule; no archive is kept or chosen from; experiment 5)."""
     arena_only: bool = False
     """Keep the phases in the game: only positions inside the arena (|x|, |y| < 1) make cells, and a
     phase ends once its driver has left the arena (the live preset). Without it (the paper, Go-Explore)
@@ -81,7 +87,8 @@ class GoExploreConfig:
                               f"expected 0 <= selection_power <= {MAX_SELECTION_POWER:g}")
         if not 0 <= self.repeat_prob < 1:
             raise ConfigError(f"repeat_prob = {self.repeat_prob!r} is not allowed: expected 0 <= repeat_prob < 1")
-        for name, allowed in (("explore_policy", POLICIES), ("driver", DRIVERS), ("return_by", RETURNS)):
+        for name, allowed in (("explore_policy", POLICIES), ("driver", DRIVERS), ("return_by", RETURNS),
+                              ("start", STARTS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is not allowed: expected one of {', '.join(allowed)}")
 
@@ -160,7 +167,7 @@ class GoExplore:
     """The per-agent archives and the exploration phase."""
 
     def __init__(self, game_config, n_agents: int, config: GoExploreConfig, seed: int) -> None:
-        self.config, self.n_agents = config, n_agents
+        self.config, self.n_agents, self.n_predators = config, n_agents, game_config.n_predators
         # The exploration game has no step limit of its own: a phase that starts late in an
         # episode runs its full length (interpretation 2).
         self.game = TagGame(type(game_config)(**{**vars(game_config), "max_steps": 10**9}))
@@ -205,6 +212,8 @@ class GoExplore:
             return self.n_agents - 1
         if self.config.driver == "random":
             return int(self.rng.integers(self.n_agents))
+        if self.config.driver == "predators":
+            return self.phases % self.n_predators
         return self.phases % self.n_agents
 
     # -- one phase --------------------------------------------------------------------
@@ -227,16 +236,30 @@ class GoExplore:
             return others
         return actions
 
-    def explore(self, buffer, episode: int, learner=None) -> dict:
-        """One exploration phase; its transitions go into ``buffer``. Returns what it did."""
+    @property
+    def keeps_archive(self) -> bool:
+        """Whether phases start from archive cells (else from the episode's end, and no archive is kept)."""
+        return self.config.start == "archive"
+
+    def explore(self, buffer, episode: int, learner=None, end=None) -> dict:
+        """One exploration phase; its transitions go into ``buffer``. Returns what it did.
+
+        ``end`` (a :class:`~igx_lite.env.GameState`): where the training episode ended, the phase's start
+        when ``start="episode_end"``."""
         agent = self.driver()
         self.phases += 1
-        archive = self.archives[agent]
-        if len(archive) == 0:
-            return {"agent": agent, "steps": 0}
-        cell = archive.select(self.rng, self.config.selection_power)
-        entry = archive.entries[cell]
-        obs = self.go(entry)
+        if self.keeps_archive:
+            archive = self.archives[agent]
+            if len(archive) == 0:
+                return {"agent": agent, "steps": 0}
+            cell = archive.select(self.rng, self.config.selection_power)
+            entry = archive.entries[cell]
+            obs = self.go(entry)
+        else:
+            if end is None:
+                raise ValueError('start="episode_end" needs the episode\'s end state: explore(..., end=snapshot)')
+            cell, entry = None, CellEntry(0, np.zeros((0, self.n_agents), np.int8), np.zeros(self.n_agents), end, episode)
+            obs = self.game.restore(end)
         positions, returns, snapshots = [self.game.pos.copy()], [entry.returns], [entry.snapshot]
         new_actions, rewards, a = [], [], self.rng.integers(0, N_ACTIONS, self.n_agents)
         for _ in range(self.config.explore_steps):
@@ -251,9 +274,10 @@ class GoExplore:
             snapshots.append(self.game.snapshot())
             if self.config.arena_only and not inside_arena(self.game.pos[agent]):
                 break  # the driver left the game: the phase ends here
-        actions = np.concatenate([entry.actions, np.array(new_actions, dtype=entry.actions.dtype)])
-        self.add_trajectory(entry.seed, actions, np.array(positions), np.array(returns), snapshots, episode,
-                            start=entry.length)
+        if self.keeps_archive:
+            actions = np.concatenate([entry.actions, np.array(new_actions, dtype=entry.actions.dtype)])
+            self.add_trajectory(entry.seed, actions, np.array(positions), np.array(returns), snapshots, episode,
+                                start=entry.length)
         return {"agent": agent, "cell": cell, "steps": len(new_actions), "start": entry.length,
                 "positions": np.array(positions), "rewards": np.array(rewards)}
 
@@ -262,7 +286,7 @@ class GoExplore:
         """Archives as flat tensors (checkpoints load with ``weights_only=True``), plus counters."""
         import torch
 
-        archives = []
+        archives = []  # shaped from the game, so that an empty archive (a matched continuation's) saves too
         for archive in self.archives:
             entries = list(archive.entries.items())
             e = [entry for _, entry in entries]
@@ -273,8 +297,8 @@ class GoExplore:
                 "actions": torch.from_numpy(np.concatenate([x.actions for x in e]) if e else np.zeros((0, self.n_agents), np.int8)),
                 "returns": torch.from_numpy(np.array([x.returns for x in e]).reshape(-1, self.n_agents)),
                 "counts": torch.tensor([[x.found, x.seen, x.chosen] for x in e], dtype=torch.int64).view(-1, 3),
-                "pos": torch.from_numpy(np.array([x.snapshot.pos for x in e]).reshape(len(e), -1, 2)),
-                "vel": torch.from_numpy(np.array([x.snapshot.vel for x in e]).reshape(len(e), -1, 2)),
+                "pos": torch.from_numpy(np.array([x.snapshot.pos for x in e]).reshape(len(e), len(self.game.pos), 2)),
+                "vel": torch.from_numpy(np.array([x.snapshot.vel for x in e]).reshape(len(e), len(self.game.vel), 2)),
                 "t": torch.tensor([x.snapshot.t for x in e], dtype=torch.int64),
                 "rng": [x.snapshot.rng for x in e],
             })

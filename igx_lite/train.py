@@ -135,7 +135,7 @@ class Trainer:
         seed = self.config.seed * 1_000_000 + self.episode
         obs = self.game.reset(seed=seed)
         total, done = np.zeros(self.game.n_agents), False
-        keep = self.explorer is not None and self.config.goexplore.archive_from_episodes
+        keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
         start = self.env_steps + self.explore_steps  # every step so far, exploration included
         positions, returns, snapshots, actions, step_rewards = [self.game.pos.copy()], [total], [None], [], []
         while not done:
@@ -154,14 +154,15 @@ class Trainer:
                 snapshots.append(self.game.snapshot())
         positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
         self.coverage.add_episode(positions, self.episode)
-        if self.explorer is not None:  # the reset state, where Go-Explore's archive starts
+        if self.explorer is not None and self.explorer.keeps_archive:  # the reset state, where its archive starts
             self.explorer.add_start(seed, positions[0], self.episode)
         if keep:  # and every later frame of the episode
             self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
-            phase = self.explorer.explore(self.buffer, self.episode, self.learner)
+            end = None if self.explorer.keeps_archive else self.game.snapshot()  # a continuation starts here
+            phase = self.explorer.explore(self.buffer, self.episode, self.learner, end=end)
             self.explore_steps += phase["steps"]
             if phase["steps"]:
                 self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])

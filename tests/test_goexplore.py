@@ -160,3 +160,51 @@ def test_a_training_episode_archives_its_reset_state_reached_by_no_action():
     for i, archive in enumerate(t.explorer.archives):
         entry = archive.entries[tuple(start[i].tolist())]
         assert entry.length == 0 and entry.actions.shape == (0, t.game.n_agents) and entry.seed == t.last_episode["seed"]
+
+
+def test_with_driver_predators_the_prey_never_drives_a_phase():
+    explorer = GoExplore(GameConfig(), 4, GoExploreConfig(driver="predators"), seed=0)
+    drivers = []
+    for _ in range(7):
+        drivers.append(explorer.driver())
+        explorer.phases += 1
+    assert drivers == [0, 1, 2, 0, 1, 2, 0]
+    with pytest.raises(ConfigError, match="start = 'cells' is not allowed: expected one of archive, episode_end"):
+        GoExploreConfig(start="cells")
+
+
+def continuation(**changes):
+    """A small Go-Explore run whose phases go on from where each episode ended (experiment 5's arm (c))."""
+    from igx_lite.goexplore import GoExploreConfig as Config
+
+    goexplore = Config(explore_steps=6, start="episode_end", explore_policy="driver_random", repeat_prob=0.0, **changes)
+    return small_run("ge", seed=3, goexplore=goexplore)
+
+
+def test_a_matched_continuation_starts_each_phase_where_its_episode_ended_and_keeps_no_archive():
+    trainer = Trainer(continuation())
+    for _ in range(4):
+        trainer.run_episode()
+        trainer.episode += 1
+        episode, phase = trainer.last_episode, trainer.last_episode["phase"]
+        np.testing.assert_array_equal(phase["positions"][0], episode["positions"][-1])  # the episode's last frame
+        assert phase["steps"] == 6 and phase["agent"] == (trainer.episode - 1) % 4 and phase["cell"] is None
+    assert all(len(a) == 0 for a in trainer.explorer.archives)
+    assert trainer.explore_steps == 4 * 6 and len(trainer.buffer) == 4 * (20 + 6)  # the same extra transitions
+
+
+def test_a_matched_continuation_with_the_arena_rule_ends_a_phase_when_its_driver_leaves():
+    trainer = Trainer(continuation(arena_only=True, driver="predators"))
+    for _ in range(6):
+        trainer.run_episode()
+        trainer.episode += 1
+        phase = trainer.last_episode["phase"]
+        inside = np.all(np.abs(phase["positions"][1:, phase["agent"]]) < 1, axis=-1)
+        assert phase["agent"] < 3 and (inside.all() or (phase["steps"] == len(inside) and not inside[-1]))
+        assert inside[:-1].all()
+
+
+def test_a_killed_matched_continuation_resumes_exactly(tmp_path, monkeypatch):
+    config = continuation()
+    train_run(config, tmp_path / "whole", progress=False)
+    assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at=2)

@@ -133,7 +133,7 @@ def baseline_episodes_arg():
 
 
 def reproduce_target(text: str) -> str:
-    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4"]
+    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4", "exp5"]
     if text not in allowed:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
     return text
@@ -223,12 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
         "'baseline' writes the random-play baselines.",
     )
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
-                       help="all (the default: exp1 exp2 exp3, exp4 and the baseline), baseline, exp1, exp2, exp3, "
-                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), recording (a "
+                       help="all (the default: exp1 exp2 exp3, exp4, exp5 and the baseline), baseline, exp1, exp2, exp3, "
+                       "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), exp5 (what do "
+                       "Go-Explore's phases do? 5 arms x 50 seeds: hours), recording (a "
                        "training recording of experiment 1's I-Go-Explore, seed 0), or pilot "
                        "(the live preset's curiosity scale, chosen on pilot seeds)")
     repro.add_argument("--seeds", type=bounded_int(1, MAX_SEED + 1, f" (run seeds are 0..{MAX_SEED})"), default=None,
-                       help="seeds per run group (default: 5; exp4: 30)")
+                       help="seeds per run group (default: 5; exp4: 30; exp5: 50)")
     repro.add_argument("--preset", choices=list(REGIMES), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
@@ -343,17 +344,17 @@ def reproduce_command(args: argparse.Namespace) -> int:
     out = args.out or ("runs/smoke" if args.smoke else "data")
     what = set(args.what) or {"all"}
     names = [n for n in EXPERIMENTS if n in what or "all" in what]
-    exp4_seeds = args.seeds if "exp4" in what and args.seeds is not None else None  # None: experiment 4's own
+    own_seeds = args.seeds if what & {"exp4", "exp5"} and args.seeds is not None else None  # None: their own
     args.seeds = 5 if args.seeds is None else args.seeds
     check_output_folder(out)
     if names:  # every check of the sweep before the cluster's seconds and the baseline's minutes
         plan(names, args.seeds, args.preset, out, args.smoke)
     with sweep_executor(args) as executor:
-        reproduce_targets(args, out, what, names, exp4_seeds, executor)
+        reproduce_targets(args, out, what, names, own_seeds, executor)
     return 0
 
 
-def reproduce_targets(args, out: str, what: set, names: list, exp4_seeds: int | None, executor) -> None:
+def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | None, executor) -> None:
     """What ``reproduce WHAT...`` asked for, in order, every sweep on ``executor``."""
     from igx_lite.experiments.paper import reproduce_baselines
     from igx_lite.experiments.sweeps import reproduce
@@ -374,8 +375,13 @@ def reproduce_targets(args, out: str, what: set, names: list, exp4_seeds: int | 
     if "exp4" in what or "all" in what:
         from igx_lite.experiments.exp4 import SEEDS, reproduce_exp4
 
-        seeds = 2 if args.smoke else exp4_seeds or SEEDS
+        seeds = 2 if args.smoke else own_seeds or SEEDS
         reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
+    if "exp5" in what or "all" in what:
+        from igx_lite.experiments.exp5 import SEEDS, reproduce_exp5
+
+        seeds = 2 if args.smoke else own_seeds or SEEDS
+        reproduce_exp5(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
 
 
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,

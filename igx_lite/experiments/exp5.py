@@ -1,0 +1,107 @@
+"""Experiment 5: what do Go-Explore's phases do? (notebook 08)
+
+Experiment 4 found that its Go-Explore arm (the live phases, no curiosity) caught more than plain MADDPG.
+Its arms could not say why: a phase adds 50 transitions after every episode (the buffer never evicts, so
+those arms learn from about a third more data), it starts from a cell returned to from the archive, and a
+quarter of its phases are driven by the frozen prey, which then acts at random. Experiment 5 separates
+these, on fresh run seeds (``FIRST_SEED``..), with everything else as in experiment 4 (the game, the
+frozen prey, the 2,000-episode budget, the evaluation and the endpoint: catches per test episode on the
+100 held-out test episodes):
+
+    MADDPG                         (a) plain MADDPG
+    Go-Explore (live)              (b) experiment 4's arm: phases from archive cells
+    Matched continuation           (c) the same phases, started where the episode ended (no archive)
+    Go-Explore (live), no prey     (d) as (b), but the prey never drives a phase (it always plays its policy)
+    Go-Explore (paper)             (e) the phases of I-Go-Explore (paper), no curiosity
+
+The design (the one primary comparison, (b) against (c), the secondary ones and the seeds per arm) is in
+notebook 08, committed before any run of this experiment existed; this module only runs and tabulates,
+with experiment 4's measures and analysis (:func:`igx_lite.experiments.exp4.analyse_arms`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from igx_lite.checkpoint import atomic_write_bytes
+from igx_lite.experiments.exp4 import EPISODES, SECONDS_PER_RUN, Arm, analyse_arms, arm_config, format_exp4, run_measures
+from igx_lite.lab.files import atomic_write_json, folder_lock
+from igx_lite.lab.provenance import provenance
+from igx_lite.lab.run_folder import SUMMARY
+from igx_lite.lab.sweep import RunSpec, run_all
+
+FIRST_SEED = 100
+"""Run seeds FIRST_SEED.. FIRST_SEED + SEEDS - 1: never used by experiments 1-4 (0-29) nor their pilots (900-902)."""
+SEEDS = 50
+"""Seeds per arm, chosen before any run (notebook 08: about 6.2 catches per episode detectable at 80%)."""
+
+
+ARMS = (
+    Arm("MADDPG", "maddpg", "maddpg", False),
+    Arm("Go-Explore (live)", "ge_live", "ge", True),
+    Arm("Matched continuation", "continuation", "ge", True, (("start", "episode_end"),)),
+    Arm("Go-Explore (live), no prey", "ge_live_no_prey", "ge", True, (("driver", "predators"),)),
+    Arm("Go-Explore (paper)", "ge_paper", "ge", False),
+)
+PRIMARY = ("Go-Explore (live)", "Matched continuation")
+"""The one primary comparison, named in advance: does returning to archive cells matter beyond the extra
+transitions? Welch's two-sided t-test on the endpoint, alpha 0.05."""
+SECONDARY = (
+    ("Matched continuation", "MADDPG", "test_contacts"),
+    ("Go-Explore (live)", "MADDPG", "test_contacts"),
+    ("Go-Explore (live)", "Go-Explore (live), no prey", "test_contacts"),
+    ("Go-Explore (paper)", "MADDPG", "test_contacts"),
+)
+"""The secondary comparisons (Welch, Holm-corrected together): the extra data; experiment 4's +7.5 on
+fresh seeds; the random prey in the phases; the paper's phases."""
+
+
+def exp5_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSpec]:
+    """Every run, seed by seed (a sweep stopped early still compares every arm)."""
+    from igx_lite.experiments.sweeps import smoke_config
+
+    command = f"python -m igx_lite reproduce exp5 --seeds {seeds}" + (" --smoke" if smoke else "")
+    specs = []
+    for seed in range(FIRST_SEED, FIRST_SEED + seeds):
+        for arm in ARMS:
+            config = arm_config(arm, seed)
+            config = smoke_config(config) if smoke else config
+            specs.append(RunSpec(config, out / "exp5" / arm.folder / f"seed_{seed}", command))
+    return specs
+
+
+def finished(out: str | Path, seeds: int = SEEDS) -> dict[str, int]:
+    """How many runs of each arm have finished (what notebook 08 shows until the sweep is complete)."""
+    specs = exp5_specs(Path(out), seeds)
+    return {arm.label: sum((s.out / SUMMARY).exists() for s in specs if s.out.parent.name == arm.folder)
+            for arm in ARMS}
+
+
+def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
+                   progress: bool = True, executor=None) -> dict:
+    """Run every run of experiment 5 that ``out/exp5`` lacks (on ``executor``, else a local process pool of
+    ``workers``), then write its results (results.json/.md)."""
+    out = Path(out)
+    specs = exp5_specs(out, seeds, smoke)
+    workers = getattr(executor, "cpus", workers)
+    todo = [s for s in specs if not (s.out / SUMMARY).exists()]
+    left = sum(SECONDS_PER_RUN[s.config.method] * s.config.episodes / EPISODES for s in todo) / max(workers, 1)
+    print(f"experiment 5: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds, run seeds {FIRST_SEED}-"
+          f"{FIRST_SEED + seeds - 1}), {len(todo)} to train: about {left / 3600:.1f} hours on {workers} "
+          f"worker{'s' * (workers != 1)}" + ("" if not todo else "; stop at will, it resumes run by run"))
+    start = time.perf_counter()
+    folder = out / "exp5"
+    with folder_lock(folder, "reproduce exp5"):  # one sweep writes this folder at a time
+        run_all(specs, workers=workers, executor=executor, progress=progress)
+        measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
+        analysis = analyse_arms(measures, PRIMARY, SECONDARY)
+        record = {"experiment": "exp5", "seeds": seeds, "first_seed": FIRST_SEED, "smoke": smoke,
+                  "episodes": specs[0].config.episodes, "arms": {arm.label: arm.folder for arm in ARMS},
+                  "measures": measures, "analysis": analysis, "sweep_seconds": round(time.perf_counter() - start, 1),
+                  "provenance": provenance(specs[0].command)}
+        text = format_exp4(record)
+        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+        atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole
+    print(text)
+    return record

@@ -1,0 +1,59 @@
+"""Experiment 5 (notebook 08): its arms differ from experiment 4's Go-Explore arm only where the design says,
+on fresh seeds, and a smoke sweep through the command line writes its runs, tables and verdict."""
+
+import dataclasses
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from igx_lite.experiments import exp4, exp5
+
+ROOT = Path(__file__).resolve().parent.parent
+DESIGN_CELLS = (2, 3, 4, 5, 6)
+"""Notebook 08's design cells: the question, the arms, the comparisons, the seeds and their power, what an
+outcome would mean. They were committed before any run of the experiment existed."""
+DESIGN_SHA256 = "552b154fc44e5adb8bea14b530bf11aad811ecad43c843b9e9078fcf02e87fc6"
+
+
+def goexplore_of(label: str):
+    arm = next(a for a in exp5.ARMS if a.label == label)
+    return exp4.arm_config(arm, 100).goexplore
+
+
+def test_the_arms_change_only_what_the_design_says_and_use_fresh_seeds():
+    live = next(a for a in exp4.ARMS if a.label == "Go-Explore (live)")
+    assert exp4.arm_config(live, 100) == exp4.arm_config(next(a for a in exp5.ARMS if a.folder == "ge_live"), 100)
+    base = goexplore_of("Go-Explore (live)")
+    assert goexplore_of("Matched continuation") == dataclasses.replace(base, start="episode_end")
+    assert goexplore_of("Go-Explore (live), no prey") == dataclasses.replace(base, driver="predators")
+    paper = goexplore_of("Go-Explore (paper)")
+    assert (paper.explore_policy, paper.repeat_prob, paper.arena_only) == ("random", 0.95, False)
+    configs = [s.config for s in exp5.exp5_specs(Path("data"))]
+    assert {c.seed for c in configs} == set(range(100, 150)) and len(configs) == 250
+    assert {c.prey for c in configs} == {"frozen"} and {c.episodes for c in configs} == {exp4.EPISODES}
+    assert {c.method for c in configs} == {"maddpg", "ge"}  # no curiosity in experiment 5
+    earlier = {int(p.name[len("seed_"):]) for p in (ROOT / "data").glob("**/seed_*") if "exp5" not in p.parts}
+    assert not earlier & set(range(100, 150)), "experiment 5's seeds were used by an earlier experiment"
+
+
+def test_a_smoke_sweep_of_experiment_5_from_the_command_line_writes_its_runs_tables_and_verdict(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "igx_lite", "reproduce", "exp5", "--smoke", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "experiment 5: 10 runs (5 arms x 2 seeds, run seeds 100-101), 10 to train" in done.stdout
+    stored = json.loads((tmp_path / "exp5" / "results.json").read_text())
+    assert stored["analysis"]["primary"]["a"] == "Go-Explore (live)"
+    assert stored["analysis"]["primary"]["b"] == "Matched continuation"
+    assert len(stored["analysis"]["secondary"]) == 4 and stored["first_seed"] == 100
+    assert sorted(p.name for p in (tmp_path / "exp5").iterdir()) == sorted(
+        [a.folder for a in exp5.ARMS] + [".lock", "results.json", "results.md"])
+    text = (tmp_path / "exp5" / "results.md").read_text()
+    assert text.startswith("exp5: ") and "primary: Go-Explore (live) vs Matched continuation" in text
+
+
+def test_notebook_08s_design_cells_are_the_ones_committed_before_the_runs():
+    cells = json.loads((ROOT / "notebooks" / "08_experiment5.ipynb").read_text())["cells"]
+    design = "\n".join("".join(cells[k]["source"]) for k in DESIGN_CELLS)
+    assert hashlib.sha256(design.encode()).hexdigest() == DESIGN_SHA256, "notebook 08's design cells changed"
