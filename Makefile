@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test.
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast notebooks lab reproduce bench clean
+.PHONY: venv test test-fast notebooks readme lab reproduce bench clean
 
 venv: $(STAMP)
 
@@ -30,7 +30,13 @@ notebooks: $(STAMP)
 		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
 			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
 	done
-	$(BIN)/python -c "from igx_lite.experiments.exp4_report import write_readme_block; write_readme_block('README.md', 'data')"
+	$(MAKE) readme
+
+# The README's computed blocks (experiments 4 and 5) from data/: run it after committing new runs.
+readme: $(STAMP)
+	$(BIN)/python -c "from igx_lite.experiments import exp4_report, exp5; \
+		exp4_report.write_readme_block('README.md', 'data'); \
+		exp4_report.write_readme_block('README.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block)"
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks/

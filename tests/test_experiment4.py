@@ -40,3 +40,17 @@ def test_a_smoke_sweep_of_experiment_4_writes_its_runs_tables_and_verdict(tmp_pa
     text = (tmp_path / "exp4" / "results.md").read_text()
     assert "primary: I-Go-Explore (live) vs MADDPG" in text and "Holm" in text
     assert "experiment 4: 10 runs" in capsys.readouterr().out  # the up-front estimate
+
+
+DESIGN_CELLS_6A2B47E = ("5576d80e37bcb890", "20f241844b327697", "b678abebc1e73678", "cf2c04658c829643", "2e9feb66677445b1", "3f540b3a2a18e1ab", "6756ecbbe8aa933d", "47cb5a11cdb92671", "ce11c53b617ffd5a")
+"""sha256 (first 16 hex digits) of each of notebook 07's design cells as committed in 6a2b47e, before any run."""
+
+
+def test_notebook_07s_design_cells_are_still_those_committed_before_the_runs():
+    import hashlib
+
+    cells = json.loads((ROOT / "notebooks" / "07_experiment4.ipynb").read_text())["cells"]
+    found = [hashlib.sha256("".join(c["source"]).encode()).hexdigest()[:16] for c in cells]
+    positions = [found.index(h) if h in found else None for h in DESIGN_CELLS_6A2B47E]
+    assert None not in positions, "a design cell of notebook 07 changed after its results: add a cell, never edit one"
+    assert positions == sorted(positions), "notebook 07's design cells are out of their order"

@@ -92,5 +92,15 @@ def test_the_readmes_experiment_4_block_is_what_the_committed_data_give(tmp_path
     write_readme_block(copy, DATA)
     assert copy.read_text() == f"# title\n{README_START}\n{readme_block(DATA)}\n{README_END}\ntail\n"
     (tmp_path / "other.md").write_text("no block here\n")
-    with pytest.raises(ValueError, match="no experiment-4 block"):
+    with pytest.raises(ValueError, match="has no such block"):
         write_readme_block(tmp_path / "other.md", DATA)
+
+
+def test_the_readme_carries_experiment_5s_state_as_data_holds_it():
+    """The README's experiment-5 block is what igx_lite.experiments.exp5.readme_block computes from data/: a
+    stale count of finished runs, or a verdict the data do not hold, fails here (run `make readme`)."""
+    from igx_lite.experiments.exp5 import README_END, README_START, readme_block
+
+    text = (repository_root() / "README.md").read_text()
+    block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
+    assert block == readme_block(DATA), "the README's experiment-5 block is stale: run `make readme`"

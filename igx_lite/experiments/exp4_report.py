@@ -78,6 +78,75 @@ def exp4_conclusion(record: dict) -> str:
         + "; ".join(f"{label} {s['iqm']:.2f} [{s['iqm_ci'][0]:.2f}, {s['iqm_ci'][1]:.2f}]" for label, s in arms.items()) + "."])
 
 
+COLLAPSE_WINDOW = 5
+"""Evaluations averaged when a curve's peak and end are compared (:func:`learned_then_collapsed`)."""
+COLLAPSE_PEAK = 10.0
+"""A run *learned* when some COLLAPSE_WINDOW evaluations averaged at least this many catches per episode..."""
+COLLAPSE_SHARE = 0.5
+"""...and *collapsed* when its last COLLAPSE_WINDOW evaluations average less than this share of that peak."""
+
+
+def learned_then_collapsed(curve) -> bool:
+    """Whether an evaluation curve (catches per evaluation episode) rose to a peak and fell back below half of it."""
+    x = np.asarray(curve, dtype=float)
+    if len(x) < COLLAPSE_WINDOW:
+        return False
+    means = np.convolve(x, np.ones(COLLAPSE_WINDOW) / COLLAPSE_WINDOW, mode="valid")
+    return bool(means.max() >= COLLAPSE_PEAK and means[-1] < COLLAPSE_SHARE * means.max())
+
+
+def exp4_reading(record: dict, data: str | Path) -> str:
+    """What experiment 4's arms can and cannot show, computed from ``results.json`` and the runs' summaries:
+    the primary comparison's interval, the data each arm learnt from, what the phases met, who drove them,
+    and whether curiosity's harm follows its dose. Written after the results (not part of the design)."""
+    from scipy import stats
+
+    from igx_lite.experiments.exp4 import ARMS, arm_config
+    from igx_lite.experiments.statistics import welch_interval
+
+    measures, p = record["measures"], record["analysis"]["primary"]
+    catches = {label: [m["test_contacts"] for m in runs] for label, runs in measures.items()}
+    low, high = welch_interval(catches[p["a"]], catches[p["b"]])
+    lines = [f"1. Primary, {p['a']} minus {p['b']}: {p['difference']:+.2f} catches per test episode, 95% interval "
+             f"(Welch) [{low:+.2f}, {high:+.2f}]: it rules out a gain larger than {high:.1f} and a loss larger than "
+             f"{-low:.1f} catches per episode."]
+    folder = Path(data) / "exp4"
+    rows = []
+    for arm in ARMS:
+        summaries = [read_json(folder / arm.folder / f"seed_{m['seed']}" / "summary.json") for m in measures[arm.label]]
+        stored = np.mean([s["env_steps"] + s["explore_steps"] for s in summaries])
+        updates = np.mean([s["updates"] for s in summaries])
+        phases = [s["exploration"]["explore"] for s in summaries if "explore" in s["exploration"]]
+        episodes = [s["exploration"]["episode"] for s in summaries]
+        met = (f"phases: predators inside the arena {np.mean([np.mean([v for k, v in e['inside'].items() if k.startswith('adversary')]) for e in phases]):.0%}"
+               f" of phase steps, {np.mean([e['contacts_per_1000'] for e in phases]):.1f} contacts per 1,000 phase steps"
+               if phases else "no phases")
+        g = arm_config(arm, 0).goexplore
+        prey = ("" if arm.method not in ("ge", "igx") else
+                "; the prey acts at random in every phase" if g.explore_policy == "random" else
+                "; the prey drives, and acts at random, in 1 of 4 phases" if g.driver == "round_robin" else "")
+        rows.append(f"   {arm.label}: {stored:,.0f} transitions learnt from, {updates:,.0f} gradient steps; episodes: "
+                    f"{np.mean([e['contacts_per_1000'] for e in episodes]):.1f} contacts per 1,000 steps; {met}{prey}")
+    lines.append("2. What each arm learnt from, and what its phases met (means over seeds):")
+    lines += rows
+    curious = [label for label in measures if "ICM" in label]
+    for label in curious:
+        runs = measures[label]
+        summaries = [read_json(folder / next(a.folder for a in ARMS if a.label == label) / f"seed_{m['seed']}" / "summary.json")
+                     for m in runs]
+        ratios = [[v for k, v in s["exploration"]["intrinsic_ratio"].items() if k.startswith("adversary") and v is not None]
+                  for s in summaries]  # none where a run met no extrinsic reward to compare with
+        pairs = [(np.mean(r), m["test_contacts"]) for r, m in zip(ratios, runs) if r]
+        rho, rho_p = stats.spearmanr(*zip(*pairs)) if len(pairs) > 2 else (np.nan, np.nan)
+        collapsed = sum(learned_then_collapsed(m["curve"]) for m in runs)
+        plain = sum(learned_then_collapsed(m["curve"]) for m in measures["MADDPG"])
+        lines.append(f"3. {label}: the predators' intrinsic ratio against their test catches, across {len(pairs)} seeds: "
+                     f"Spearman rho = {rho:+.2f} (p = {rho_p:.2f}); {collapsed} of {len(runs)} seeds learned and "
+                     f"collapsed (a {COLLAPSE_WINDOW}-evaluation mean of at least {COLLAPSE_PEAK:g} catches, ending below "
+                     f"{COLLAPSE_SHARE:.0%} of it), against {plain} of {len(measures['MADDPG'])} of MADDPG's.")
+    return "\n".join(lines)
+
+
 README_START = "<!-- exp4 state: written by igx_lite.experiments.exp4_report.readme_block from data/exp4 -->"
 README_END = "<!-- /exp4 state -->"
 
@@ -96,16 +165,21 @@ def readme_block(data: str | Path) -> str:
             f"commit {prov['commit'][:7]}, {prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}; "
             f"{len(seconds)} runs, {sum(seconds) / 3600:.1f} hours of training on one core each, "
             f"{min(seconds):.0f}-{max(seconds):.0f} s per run):\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
+            "What its arms can and cannot show (written after the results, not part of the design; computed by "
+            "`igx_lite.experiments.exp4_report.exp4_reading` from the committed runs):\n\n"
+            f"```text\n{exp4_reading(record, data)}\n```\n\n"
             "The full tables: `data/exp4/results.md`; every seed and the curves: notebook 07.")
 
 
-def write_readme_block(readme: str | Path, data: str | Path) -> str:
-    """Rewrite the README's experiment-4 block from ``data`` (``make readme``); returns the block."""
+def write_readme_block(readme: str | Path, data: str | Path, start: str = README_START, end: str = README_END,
+                       block=readme_block) -> str:
+    """Rewrite the README's block between ``start`` and ``end`` with ``block(data)`` (experiment 4's by default;
+    ``make readme``); returns the block."""
     readme = Path(readme)
     text = readme.read_text()
-    if README_START not in text or README_END not in text:
-        raise ValueError(f"{readme} has no experiment-4 block ({README_START} ... {README_END})")
-    head, rest = text.split(README_START, 1)
-    block = readme_block(data)
-    readme.write_text(f"{head}{README_START}\n{block}\n{README_END}{rest.split(README_END, 1)[1]}")
-    return block
+    if start not in text or end not in text:
+        raise ValueError(f"{readme} has no such block ({start} ... {end})")
+    head, rest = text.split(start, 1)
+    written = block(data)
+    readme.write_text(f"{head}{start}\n{written}\n{end}{rest.split(end, 1)[1]}")
+    return written

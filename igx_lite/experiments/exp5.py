@@ -105,3 +105,49 @@ def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
         atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole
     print(text)
     return record
+
+
+DESIGN_COMMIT = "3a0fc34"
+"""The commit that holds notebook 08's design cells, made before any run of experiment 5 existed."""
+README_START = "<!-- exp5 state: written by igx_lite.experiments.exp5.readme_block from data/exp5 -->"
+README_END = "<!-- /exp5 state -->"
+VERDICTS = {"HELPS": "returning to the archive helps", "HURTS": "returning to the archive hurts"}
+
+
+def status(data: str | Path) -> tuple[dict, dict | None, bool]:
+    """Finished runs per arm, the sweep's results.json (None before the sweep's end), and whether the
+    experiment is complete: every arm at all its seeds. Outcomes are shown only when it is."""
+    from igx_lite.lab.files import read_json
+
+    done = finished(data)
+    path = Path(data) / "exp5" / "results.json"
+    record = read_json(path, dict, "delete it and run `python -m igx_lite reproduce exp5`") if path.exists() else None
+    complete = (record is not None and not record["smoke"] and record["seeds"] == SEEDS
+                and all(n == SEEDS for n in done.values()))
+    return done, record, complete
+
+
+def verdict(record: dict) -> str:
+    """The one plain verdict on the primary question, with the smallest difference these seeds detect."""
+    p = record["analysis"]["primary"]
+    word = next((v for k, v in VERDICTS.items() if p["verdict"] == k), "no detectable effect at this power")
+    return (f"{word}: {p['a']} minus {p['b']} {p['difference']:+.2f} catches per test episode (Welch p = {p['p']:.4f}); "
+            f"the smallest difference these seeds detect with 80% power: {p['detectable']:.2f}")
+
+
+def readme_block(data: str | Path) -> str:
+    """The README's experiment-5 block: the count of finished runs until the sweep is complete, then the verdict."""
+    from igx_lite.experiments.exp4_report import exp4_conclusion
+
+    done, record, complete = status(data)
+    header = (f"Experiment 5 (notebook 08; design committed in {DESIGN_COMMIT} before any of its runs): does returning "
+              f"to archive cells matter beyond the extra transitions? {PRIMARY[0]} against {PRIMARY[1]}, "
+              f"{SEEDS} seeds per arm (run seeds {FIRST_SEED}-{FIRST_SEED + SEEDS - 1}).")
+    if not complete:
+        return (f"{header}\n\n**Status.** {sum(done.values())} of {SEEDS * len(ARMS)} runs finished ("
+                + ", ".join(f"{k} {v}" for k, v in done.items())
+                + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp5` continues the sweep.")
+    prov = record["provenance"]
+    return (f"{header}\n\n**Verdict: {verdict(record)}.** Computed by `igx_lite.experiments.exp5.verdict` from "
+            f"`data/exp5/results.json` (`{prov['command']}`, commit {prov['commit'][:7]}, {prov['machine']['cpu']}):"
+            f"\n\n```text\n{exp4_conclusion(record)}\n```")

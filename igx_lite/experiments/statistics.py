@@ -47,6 +47,14 @@ def compare_seeds(a, b, alpha: float = 0.05, power: float = 0.8) -> dict:
             "detectable": smallest_detectable_difference(pooled, len(a), len(b), alpha, power)}
 
 
+def welch_interval(a, b, confidence: float = 0.95) -> tuple[float, float]:
+    """The ``confidence`` interval of mean(a) - mean(b) that Welch's test implies (unequal variances;
+    ``scipy.stats.ttest_ind(equal_var=False).confidence_interval``)."""
+    test = stats.ttest_ind(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_var=False)
+    interval = test.confidence_interval(confidence)
+    return float(interval.low), float(interval.high)
+
+
 # -- experiment 4: aggregate measures with their uncertainty (Agarwal et al. 2021, one task) -------------
 def iqm(x) -> float:
     """The interquartile mean: the mean of the middle 50% of the values (scipy's 25% trimmed mean)."""
