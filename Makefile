@@ -38,8 +38,9 @@ readme: $(STAMP)
 		exp4_report.write_readme_block('README.md', 'data'); \
 		exp4_report.write_readme_block('README.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block)"
 
+# As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)
-	$(BIN)/jupyter lab notebooks/
+	$(BIN)/jupyter lab notebooks/ $(if $(filter 0,$(shell id -u)),--allow-root,)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m igx_lite reproduce

@@ -175,3 +175,22 @@ def test_a_non_editable_install_carries_every_room_and_runs_a_smoke_sweep(tmp_pa
                            str(out)], capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert (out / "default" / "results.json").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("argv", [
+    ["bench", "env", "--steps", "20", "--repeats", "1"],
+    ["bench", "train", "--preset", "per-step", "--episodes", "11"],
+    ["bench", "learn", "--seeds", "1", "--episodes", "11", "--out", "{tmp}/learn"],
+    ["bench", "floor", "--rounds", "2", "--method", "maddpg"],
+    ["reproduce", "baseline", "recording", "pilot", "--smoke", "--out", "{tmp}/repro"],
+    ["train", "--method", "igx", "--episodes", "2", "--steps", "10", "--warmup", "8", "--batch-size", "8", "--hidden", "8",
+     "--quiet", "--out", "{tmp}/run"],
+], ids=lambda argv: " ".join(argv[:2]))
+def test_every_command_runs_so_that_its_imports_inside_functions_are_run_too(argv, tmp_path, capsys):
+    """The commands the other tests do not run end to end, in their smallest sizes (every reproduce target
+    is run somewhere: exp1-3 in test_reproduce, exp4 and exp5 in their own tests)."""
+    from igx_lite.lab.cli import main
+
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 0
+    assert capsys.readouterr().out.strip()

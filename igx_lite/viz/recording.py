@@ -5,7 +5,7 @@ one ``.rrd`` file, with no display and no network, and stores a default layout
 (:func:`blueprint`) in it. Open the file with the ``rerun`` command of the venv::
 
     .venv/bin/rerun path/to/file.rrd                # the native viewer
-    .venv/bin/rerun --serve-web path/to/file.rrd    # the same viewer, in a browser
+    .venv/bin/rerun --serve-web --bind 127.0.0.1 path/to/file.rrd    # the same viewer, in a browser on localhost
 
 What you see: on the left the arena, on the right the rewards.
 

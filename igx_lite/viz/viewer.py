@@ -45,7 +45,7 @@ def web_url(web_port: int, grpc_port: int) -> str:
 
 @contextlib.contextmanager
 def serve_web(path: str | Path, wait: float = 30.0):
-    """``rerun --serve-web`` on ``path`` on localhost, on free ports; yields the viewer's URL, and stops the
+    """``rerun --serve-web --bind 127.0.0.1`` on ``path`` (localhost only), on free ports; yields the viewer's URL, and stops the
     server (and the viewer process the ``rerun`` wrapper starts) on exit."""
     path = Path(path)
     if not path.is_file():
@@ -60,7 +60,7 @@ def serve_web(path: str | Path, wait: float = 30.0):
             with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", web_port), timeout=1):
                 break
             if server.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"`rerun --serve-web {path}` did not start (exit code {server.poll()})")
+                raise RuntimeError(f"`rerun --serve-web --bind 127.0.0.1 {path}` did not start (exit code {server.poll()})")
             time.sleep(0.2)
         yield web_url(web_port, grpc_port)
     finally:
