@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test.
+# Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test; IGX_SOLVED=1 checks the reference solutions.
 NBVAL := --nbval-lax --nbval-current-env
 
 .PHONY: venv test test-fast notebooks readme lab reproduce bench clean
@@ -18,7 +18,7 @@ $(STAMP): environment.txt pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	IGX_SMOKE=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
+	IGX_SMOKE=1 IGX_SOLVED=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q

@@ -160,7 +160,7 @@ def test_selection_weights_without_the_square_root_or_unnormalised_are_named():
         w = np.array([1 / (archive.entries[c].chosen + 1) for c in cells])
         return cells, w / w.sum()
 
-    fails(exercises.check_selection_weights, no_root, "wrong value", "the square root is missing")
+    fails(exercises.check_selection_weights, no_root, "wrong value", "the power is missing")
 
     def unnormalised(archive, power):
         cells = list(archive.entries)
@@ -198,3 +198,130 @@ def test_a_phase_that_does_not_return_to_the_cell_or_count_the_phase_is_named():
         explorer.phases -= 1
 
     fails(exercises.check_explore_phase, uncounted, "explorer.phases")
+
+
+# -- checks that test the student: a reference said to be one, defaults written in, shortcuts ---------------
+def test_a_reference_solution_is_said_to_be_the_reference_not_the_students_own(capsys):
+    assert exercises.check_critic_target(solutions.critic_target) is True
+    out = capsys.readouterr().out
+    assert "the REFERENCE solution (igx_lite.course.solutions.critic_target) is correct" in out
+    assert "Your own function was not checked" in out
+
+    def mine(learner, rewards, next_obs):  # the reference's steps, but the student's own function
+        return solutions.critic_target(learner, rewards, next_obs)
+
+    assert exercises.check_critic_target(mine) is True
+    assert capsys.readouterr().out.startswith("critic_target: correct (")
+
+
+def test_a_default_written_in_as_a_number_fails_on_the_second_configuration():
+    def gamma_written_in(learner, rewards, next_obs):
+        q = (solutions.critic_target(learner, rewards, next_obs) - rewards.T) / learner.config.gamma
+        return rewards.T + 0.95 * q  # passes on the defaults (gamma 0.95) only
+
+    fails(exercises.check_critic_target, gamma_written_in, "second configuration (gamma 0.8", "written in as a number")
+
+    def penalty_written_in(learner, obs, onehot):
+        logits = learner.actors(obs.transpose(0, 1))
+        own = solutions.actor_loss(learner, obs, onehot) - learner.config.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
+        return own + 1e-3 * logits.pow(2).mean(dim=(1, 2))
+
+    fails(exercises.check_actor_loss, penalty_written_in, "second configuration (actor_logit_reg 0.004")
+
+    def eta_written_in(icm, obs, actions, next_obs):
+        return solutions.intrinsic_reward(icm, obs, actions, next_obs) / icm.config.eta * 0.01
+
+    fails(exercises.check_intrinsic_reward, eta_written_in, "second configuration (eta 0.3")
+
+    def power_ignored(archive, power):
+        cells = list(archive.entries)
+        w = np.array([1 / np.sqrt(archive.entries[c].chosen + 1) for c in cells])
+        return cells, w / w.sum()
+
+    fails(exercises.check_selection_weights, power_ignored, "second configuration (power 1.3",
+          "the power is written in")
+
+    def batch_written_in(learner, obs, onehot, targets):  # the squared errors summed, then divided by 32
+        return solutions.critic_loss(learner, obs, onehot, targets) * targets.shape[1] / 32
+
+    fails(exercises.check_critic_loss, batch_written_in, "second configuration (a batch of 17")
+
+
+@pytest.mark.parametrize("check, shortcut, method", [
+    (exercises.check_critic_target, lambda learner, r, n: learner.critic_targets(r, n), "MADDPG.critic_targets"),
+    (exercises.check_critic_loss, lambda learner, o, a, y: learner.critic_loss(o, a, y), "MADDPG.critic_loss"),
+    (exercises.check_actor_loss, lambda learner, o, a: learner.actor_loss(o, a), "MADDPG.actor_loss"),
+    (exercises.check_intrinsic_reward, lambda icm, o, a, n: icm.intrinsic_reward(o, a, n), "ICM.intrinsic_reward"),
+    (exercises.check_selection_weights, lambda archive, power: archive.weights(power), "Archive.weights"),
+    (exercises.check_explore_phase, lambda explorer, buffer, episode: explorer.explore(buffer, episode),
+     "GoExplore.explore"),
+])
+def test_the_librarys_own_answer_refuses_to_run_inside_its_check(check, shortcut, method):
+    fails(check, shortcut, f"it calls {method}, the library's own answer", "write the computation yourself")
+
+
+def test_selection_weights_as_numpy_arrays_are_checked_not_a_crash():
+    def as_arrays(archive, power):
+        cells, p = solutions.selection_weights(archive, power)
+        return np.array(cells), np.asarray(p)
+
+    assert exercises.check_selection_weights(as_arrays) is True
+
+
+def test_a_phase_counted_before_its_driver_is_chosen_is_named_as_the_driver():
+    def counted_first(explorer, buffer, episode):
+        explorer.phases += 1  # counted first: the driver chosen next is the next phase's
+        driver = explorer.driver()
+        explorer.phases -= 1
+        explorer.driver = lambda: driver  # the reference's steps from here on, with that driver
+        try:
+            return solutions.explore_phase(explorer, buffer, episode)
+        finally:
+            del explorer.driver
+
+    fails(exercises.check_explore_phase, counted_first, "phase 0: the cell was chosen from agent 1",
+          "choose the driver with explorer.driver() first")
+
+
+def test_a_zero_first_previous_action_is_named_as_the_actions_at_step_0():
+    class FirstDrawZero:
+        """The explorer's generator, but its first ``integers`` draw of a phase (the previous action) is zeros."""
+
+        def __init__(self, rng):
+            self.rng, self.draws = rng, 0
+
+        def integers(self, low, high, size=None):
+            self.draws += 1
+            return np.zeros(size, dtype=np.int64) if self.draws == 1 else self.rng.integers(low, high, size)
+
+        def __getattr__(self, name):
+            return getattr(self.rng, name)
+
+    def zero_previous(explorer, buffer, episode):
+        real = explorer.rng
+        explorer.rng = FirstDrawZero(real)
+        try:
+            return solutions.explore_phase(explorer, buffer, episode)
+        finally:
+            explorer.rng = real
+
+    fails(exercises.check_explore_phase, zero_previous, "phase 0, step 0: the stored actions differ",
+          "draw the first previous action")
+
+
+def test_a_wrong_snapshot_in_the_archive_is_named_as_a_snapshot():
+    def stale_snapshots(explorer, buffer, episode):
+        snapshot = explorer.game.snapshot
+        first = []
+
+        def same_snapshot():
+            first.append(snapshot()) if not first else None
+            return first[0]
+
+        explorer.game.snapshot = same_snapshot
+        try:
+            return solutions.explore_phase(explorer, buffer, episode)
+        finally:
+            explorer.game.snapshot = snapshot
+
+    fails(exercises.check_explore_phase, stale_snapshots, "stores another snapshot")

@@ -27,6 +27,13 @@ EXPLORE_STEPS = 10
 """Steps of each exploration phase in the Go-Explore checks."""
 PHASES = 3
 """Exploration phases the Go-Explore check runs (three drivers, round robin)."""
+SECOND_BATCH = 17
+"""Transitions in the second configuration's batch: a shape no default hides."""
+SECOND_MADDPG = MADDPGConfig(gamma=0.8, actor_logit_reg=4e-3)
+SECOND_ICM = ICMConfig(eta=0.3)
+SECOND_GOEXPLORE = GoExploreConfig(explore_steps=7, selection_power=1.3)
+"""Every check runs the student's function twice: on the defaults, then on these (other gamma, logit penalty,
+eta, selection power, phase length and batch size), so that a constant copied from the defaults fails."""
 ATOL, RTOL = 1e-5, 1e-4
 """A value is right when |got - expected| <= ATOL + RTOL * max |expected|."""
 
@@ -47,32 +54,33 @@ def random_buffer(game: TagGame, seed: int) -> ReplayBuffer:
     return buffer
 
 
-def maddpg_fixture() -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
+def maddpg_fixture(config: MADDPGConfig = MADDPGConfig(), batch: int = BATCH) -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
     """A learner after two updates (so its target networks differ from the online ones) and a batch.
 
     The batch: obs (B, A, D), actions (B, A), rewards (B, A), next_obs (B, A, D).
     """
     game = TagGame(GameConfig())
-    learner = MADDPG(game.obs_dims, N_ACTIONS, MADDPGConfig(), seed=SEED)
+    learner = MADDPG(game.obs_dims, N_ACTIONS, config, seed=SEED)
     buffer = random_buffer(game, SEED)
     rng = np.random.default_rng(SEED)
     for _ in range(2):
         learner.update(*buffer.sample(BATCH, rng))
-    return learner, buffer.sample(BATCH, rng)
+    return learner, buffer.sample(batch, rng)
 
 
-def icm_fixture() -> tuple[ICM, tuple[torch.Tensor, ...]]:
-    """An untrained curiosity module (paper's config) and a batch obs (B, A, D), actions (B, A), next_obs."""
+def icm_fixture(config: ICMConfig = ICMConfig(), batch: int = BATCH) -> tuple[ICM, tuple[torch.Tensor, ...]]:
+    """An untrained curiosity module (the paper's config by default) and a batch obs (B, A, D), actions (B, A),
+    next_obs."""
     game = TagGame(GameConfig())
-    icm = ICM(game.obs_dims, N_ACTIONS, ICMConfig(), seed=SEED)
-    obs, actions, _, next_obs = random_buffer(game, SEED).sample(BATCH, np.random.default_rng(SEED))
+    icm = ICM(game.obs_dims, N_ACTIONS, config, seed=SEED)
+    obs, actions, _, next_obs = random_buffer(game, SEED).sample(batch, np.random.default_rng(SEED))
     return icm, (obs, actions, next_obs)
 
 
-def goexplore_fixture() -> GoExplore:
+def goexplore_fixture(config: GoExploreConfig = GoExploreConfig(explore_steps=EXPLORE_STEPS)) -> GoExplore:
     """An explorer whose archives hold one random episode, with cells chosen 0 to 8 times already."""
     game = TagGame(GameConfig())
-    explorer = GoExplore(GameConfig(), game.n_agents, GoExploreConfig(explore_steps=EXPLORE_STEPS), seed=SEED)
+    explorer = GoExplore(GameConfig(), game.n_agents, config, seed=SEED)
     rng = np.random.default_rng(SEED)
     trace = play_episode(game, random_policy(game.n_agents, rng), seed=SEED)
     game.reset(seed=SEED)
@@ -152,8 +160,44 @@ def compare(name: str, got: torch.Tensor, expected: torch.Tensor, axes: tuple[st
     raise AssertionError(message)
 
 
-def correct(name: str, what: str) -> bool:
-    print(f"{name}: correct ({what}).")
+REFERENCE = "igx_lite.course.solutions"
+"""The module of the reference solutions: a check of one of them says so."""
+
+
+class ShortcutError(AssertionError):
+    """The student's function called the library's own answer to the exercise."""
+
+
+def blocked(owner, method: str, name: str):
+    """``owner`` (the student's copy) with ``method`` replaced by one that refuses: it is the library's own
+    answer to exercise ``name``, which the check compares with."""
+    def refuse(*args, **kwargs):
+        raise ShortcutError(f"{name}: it calls {type(owner).__name__}.{method}, the library's own answer to this "
+                            "exercise (what the check compares with): write the computation yourself")
+
+    setattr(owner, method, refuse)
+    return owner
+
+
+def on_second(name: str, check, what: str) -> None:
+    """Run ``check()`` (a check on the second configuration); a failure there says why it can fail only there."""
+    try:
+        check()
+    except ShortcutError:
+        raise
+    except AssertionError as error:
+        raise AssertionError(f"{error}\n  This failed on a second configuration ({what}) after passing on the "
+                             "defaults: is a default (a discount, a weight, a power, a length, a batch size) written "
+                             "in as a number instead of read from the config or the inputs?") from None
+
+
+def correct(name: str, what: str, fn=None) -> bool:
+    """Say that ``fn`` passed; loudly so when ``fn`` is a reference solution, not the student's own."""
+    if getattr(fn, "__module__", None) == REFERENCE:
+        print(f"{name}: the REFERENCE solution ({REFERENCE}.{name}) is correct ({what}). Your own function was "
+              "not checked: set SOLVED = False (and IGX_SOLVED unset) to check yours.")
+    else:
+        print(f"{name}: correct ({what}).")
     return True
 
 

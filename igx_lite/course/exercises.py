@@ -3,6 +3,10 @@
 Each ``check_*`` takes the function a student wrote, runs it on a small fixed batch
 built from the real game and networks, and compares it with the library's own
 computation (:mod:`igx_lite.maddpg`, :mod:`igx_lite.icm`, :mod:`igx_lite.goexplore`).
+Every check runs the function twice, on the defaults and then on a second configuration (another gamma,
+logit penalty, eta, selection power, phase length and batch size), so that a default written in as a
+number fails; and the library method that *is* the answer (``MADDPG.critic_targets``, ``Archive.weights``,
+``GoExplore.explore``, ...) refuses to run inside its own check. A check of a reference solution says so.
 It prints one line when the function is right, and raises an ``AssertionError`` that
 says what is wrong when it is not: the shape (expected against got), the value (the
 largest difference and where it is, with the likely cause when the answer matches a
@@ -23,9 +27,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from igx_lite.course.exercise_tools import (ATOL, BATCH, EXPLORE_STEPS, NAMES, NOT_WRITTEN, PHASES, RTOL,
-                                            agents_reached, call, compare, correct, expect_tensor, goexplore_fixture,
-                                            grad_gap, grad_scale, icm_fixture, maddpg_fixture, reach, with_generator)
+from igx_lite.course.exercise_tools import (ATOL, NAMES, NOT_WRITTEN, PHASES, RTOL, SECOND_BATCH, SECOND_GOEXPLORE,
+                                            SECOND_ICM, SECOND_MADDPG, agents_reached, blocked, call, compare, correct,
+                                            expect_tensor, goexplore_fixture, grad_gap, grad_scale, icm_fixture,
+                                            maddpg_fixture, on_second, reach, with_generator)
 from igx_lite.env import N_ACTIONS
 from igx_lite.goexplore import GoExplore
 from igx_lite.maddpg import MADDPG
@@ -35,13 +40,22 @@ from igx_lite.replay import ReplayBuffer
 # -- notebook 01: the critic ----------------------------------------------------------------
 def check_critic_target(critic_target) -> bool:
     """``critic_target(learner, rewards, next_obs) -> (A, B)``: y_i = r_i + gamma * Q'_i(O', a'_1..a'_n)."""
+    if _critic_target(critic_target, maddpg_fixture()) is NOT_WRITTEN:
+        return False
+    on_second("critic_target", lambda: _critic_target(critic_target, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
+              f"gamma {SECOND_MADDPG.gamma}, a batch of {SECOND_BATCH}")
+    return correct("critic_target", "y matches MADDPG.critic_targets for all agents, on the defaults and a second "
+                   "configuration", critic_target)
+
+
+def _critic_target(critic_target, fixture):
     name = "critic_target"
-    learner, (obs, actions, rewards, next_obs) = maddpg_fixture()
+    learner, (obs, actions, rewards, next_obs) = fixture
     state = learner.generator.get_state()
-    mine = copy.deepcopy(learner)  # the student's copy: whatever it does, the library's answer stays its own
+    mine = blocked(copy.deepcopy(learner), "critic_targets", name)  # the student's copy
     got = call(name, with_generator, mine, state, critic_target, mine, rewards, next_obs)
     if got is NOT_WRITTEN:
-        return False
+        return NOT_WRITTEN
     expected = with_generator(learner, state, learner.critic_targets, rewards, next_obs)
     expect_tensor(name, got, expected.shape, "(n_agents, B): one row of targets per agent")
     if got.requires_grad:
@@ -66,19 +80,27 @@ def check_critic_target(critic_target) -> bool:
          rewards.T[:1].expand_as(expected) + learner.config.gamma * q_next),
     ]
     compare(name, got, expected, ("agent", "transition"), hints)
-    return correct(name, f"y matches MADDPG.critic_targets on {BATCH} transitions for all {learner.n_agents} agents")
 
 
 def check_critic_loss(critic_loss) -> bool:
     """``critic_loss(learner, obs, actions_onehot, targets) -> (A,)``: mean_b (Q_i(O, a_1..a_n) - y_i)^2."""
+    if _critic_loss(critic_loss, maddpg_fixture()) is NOT_WRITTEN:
+        return False
+    on_second("critic_loss", lambda: _critic_loss(critic_loss, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
+              f"a batch of {SECOND_BATCH}")
+    return correct("critic_loss", "losses and every critic's gradient match MADDPG.critic_loss, on the defaults and "
+                   "a second configuration", critic_loss)
+
+
+def _critic_loss(critic_loss, fixture):
     name = "critic_loss"
-    learner, (obs, actions, rewards, next_obs) = maddpg_fixture()
+    learner, (obs, actions, rewards, next_obs) = fixture
     onehot = nn.functional.one_hot(actions, N_ACTIONS).float()  # (B, A, n)
     targets = learner.critic_targets(rewards, next_obs)  # (A, B)
-    mine = copy.deepcopy(learner)  # the student's copy
+    mine = blocked(copy.deepcopy(learner), "critic_loss", name)  # the student's copy
     got = call(name, critic_loss, mine, obs, onehot, targets)
     if got is NOT_WRITTEN:
-        return False
+        return NOT_WRITTEN
     expected = learner.critic_loss(obs, onehot, targets)
     expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
     joint = torch.cat([learner.joint_view(obs), onehot.flatten(1)], dim=1)
@@ -102,7 +124,6 @@ def check_critic_loss(critic_loss) -> bool:
         if gap > ATOL + RTOL * grad_scale(expected_grads, i):
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s critic gradient differs from "
                                  f"the library's by up to {gap:.4g} (is the target y a constant?)")
-    return correct(name, "losses and every critic's gradient match MADDPG.critic_loss")
 
 
 def check_reaches_its_own(name: str, i: int, grads, network: str, if_missing: str, if_others: str) -> None:
@@ -120,15 +141,24 @@ def check_reaches_its_own(name: str, i: int, grads, network: str, if_missing: st
 # -- notebook 01: the actor ------------------------------------------------------------------
 def check_actor_loss(actor_loss) -> bool:
     """``actor_loss(learner, obs, actions_onehot) -> (A,)``: -Q_i(O, a_1..GS(mu_i(o_i))..a_n) + logit penalty."""
+    if _actor_loss(actor_loss, maddpg_fixture()) is NOT_WRITTEN:
+        return False
+    on_second("actor_loss", lambda: _actor_loss(actor_loss, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
+              f"actor_logit_reg {SECOND_MADDPG.actor_logit_reg:g}, a batch of {SECOND_BATCH}")
+    return correct("actor_loss", "losses and every actor's gradient match MADDPG.actor_loss, straight-through, on the "
+                   "defaults and a second configuration", actor_loss)
+
+
+def _actor_loss(actor_loss, fixture):
     name = "actor_loss"
-    learner, (obs, actions, _, _) = maddpg_fixture()
+    learner, (obs, actions, _, _) = fixture
     onehot = nn.functional.one_hot(actions, N_ACTIONS).float()  # (B, A, n)
     state = learner.generator.get_state()
-    mine = copy.deepcopy(learner)  # the student's copy
+    mine = blocked(copy.deepcopy(learner), "actor_loss", name)  # the student's copy
     frozen = [p.requires_grad for p in mine.critics.parameters()]
     got = call(name, with_generator, mine, state, actor_loss, mine, obs, onehot)
     if got is NOT_WRITTEN:
-        return False
+        return NOT_WRITTEN
     if [p.requires_grad for p in mine.critics.parameters()] != frozen:
         raise AssertionError(f"{name}: the function left learner.critics with requires_grad changed; "
                              "MADDPG.update freezes the critics itself around the actor step")
@@ -163,7 +193,6 @@ def check_actor_loss(actor_loss) -> bool:
                          "(gumbel_max_onehot, argmax) or the buffer's action blocks the gradient.")
             raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s actor gradient differs from "
                                  f"the library's by up to {gap:.4g}.{cause}")
-    return correct(name, "losses and every actor's gradient match MADDPG.actor_loss, straight-through")
 
 
 def _penalty_only_grads(learner: MADDPG, obs: torch.Tensor, i: int) -> list[torch.Tensor]:
@@ -176,11 +205,20 @@ def _penalty_only_grads(learner: MADDPG, obs: torch.Tensor, i: int) -> list[torc
 # -- notebook 02: the intrinsic reward ---------------------------------------------------------
 def check_intrinsic_reward(intrinsic_reward) -> bool:
     """``intrinsic_reward(icm, obs, actions, next_obs) -> (B, A)``: eta * 1/2 ||x'_{t+1} - x_{t+1}||^2."""
-    name = "intrinsic_reward"
-    icm, (obs, actions, next_obs) = icm_fixture()
-    got = call(name, intrinsic_reward, copy.deepcopy(icm), obs, actions, next_obs)
-    if got is NOT_WRITTEN:
+    if _intrinsic_reward(intrinsic_reward, icm_fixture()) is NOT_WRITTEN:
         return False
+    on_second("intrinsic_reward", lambda: _intrinsic_reward(intrinsic_reward, icm_fixture(SECOND_ICM, SECOND_BATCH)),
+              f"eta {SECOND_ICM.eta}, a batch of {SECOND_BATCH}")
+    return correct("intrinsic_reward", "r^ir matches ICM.intrinsic_reward for all agents, on the defaults and a second "
+                   "configuration", intrinsic_reward)
+
+
+def _intrinsic_reward(intrinsic_reward, fixture):
+    name = "intrinsic_reward"
+    icm, (obs, actions, next_obs) = fixture
+    got = call(name, intrinsic_reward, blocked(copy.deepcopy(icm), "intrinsic_reward", name), obs, actions, next_obs)
+    if got is NOT_WRITTEN:
+        return NOT_WRITTEN
     expected = icm.intrinsic_reward(obs, actions, next_obs)
     expect_tensor(name, got, expected.shape, "(B, n_agents): one reward per transition and agent")
     if got.requires_grad:
@@ -203,27 +241,34 @@ def check_intrinsic_reward(intrinsic_reward) -> bool:
         ("the norm must be squared: eta * 1/2 ||x' - x||^2", eta * 0.5 * (2 * masked).sqrt()),
     ]
     compare(name, got, expected, ("transition", "agent"), hints)
-    return correct(name, f"r^ir matches ICM.intrinsic_reward on {BATCH} transitions for all {icm.n_agents} agents")
 
 
 # -- notebook 03: selection and the exploration phase ------------------------------------------
 def check_selection_weights(selection_weights) -> bool:
     """``selection_weights(archive, power) -> (cells, p)``: p(c) proportional to 1 / (chosen(c) + 1) ** power."""
-    name = "selection_weights"
-    explorer = goexplore_fixture()
-    archive, power = explorer.archives[-1], explorer.config.selection_power  # the prey's
-    before = copy.deepcopy(archive)
-    got = call(name, selection_weights, archive, power)
-    if got is NOT_WRITTEN:
+    if _selection_weights(selection_weights, goexplore_fixture()) is NOT_WRITTEN:
         return False
+    on_second("selection_weights", lambda: _selection_weights(selection_weights, goexplore_fixture(SECOND_GOEXPLORE)),
+              f"power {SECOND_GOEXPLORE.selection_power}")
+    return correct("selection_weights", "probabilities match Archive.weights on the prey's cells, on the defaults and "
+                   "a second power", selection_weights)
+
+
+def _selection_weights(selection_weights, explorer):
+    name = "selection_weights"
+    archive, power = explorer.archives[-1], explorer.config.selection_power  # the prey's
+    mine = blocked(copy.deepcopy(archive), "weights", name)  # the student's copy
+    got = call(name, selection_weights, mine, power)
+    if got is NOT_WRITTEN:
+        return NOT_WRITTEN
     cells, expected = archive.weights(power)
-    if {c: e.chosen for c, e in archive.entries.items()} != {c: e.chosen for c, e in before.entries.items()}:
+    if {c: e.chosen for c, e in mine.entries.items()} != {c: e.chosen for c, e in archive.entries.items()}:
         raise AssertionError(f"{name}: it changed the archive's chosen counts; weights only read them "
                              "(selecting a cell is what counts a choice)")
-    if not (isinstance(got, tuple) and len(got) == 2):
+    if not (isinstance(got, (tuple, list)) and len(got) == 2):
         raise AssertionError(f"{name}: wrong type: expected a pair (cells, probabilities), got {type(got).__name__}")
     got_cells, p = got
-    if list(got_cells) != cells:
+    if [tuple(c) for c in got_cells] != cells:
         raise AssertionError(f"{name}: wrong cells: expected the archive's {len(cells)} cells in its own order, "
                              "list(archive.entries)")
     p = torch.as_tensor(np.asarray(p, dtype=np.float64))
@@ -235,7 +280,10 @@ def check_selection_weights(selection_weights) -> bool:
         return w / w.sum()
 
     hints = [
-        ("the square root is missing: the weight is 1 / sqrt(chosen + 1), power 0.5", normalised(1 / (chosen + 1))),
+        (f"the power is missing: the weight is 1 / (chosen + 1) ** power, here power {power:g}",
+         normalised(1 / (chosen + 1))),
+        ("the power is written in: the weight is 1 / (chosen + 1) ** power, with the power given",
+         normalised(1 / (chosen + 1) ** 0.5)),
         ("the weights are not normalised: divide by their sum so they are probabilities",
          1 / (chosen + 1) ** power),
         ("the weight grows with the count: it is 1 / (chosen + 1) ** power, rarely chosen cells first",
@@ -246,7 +294,6 @@ def check_selection_weights(selection_weights) -> bool:
         raise AssertionError(f"{name}: wrong value: infinite or NaN probabilities (a cell never chosen has "
                              "chosen = 0: the weight is 1 / (chosen + 1) ** power)")
     compare(name, p, expected, ("cell",), hints)
-    return correct(name, f"probabilities match Archive.weights on the prey's {len(cells)} cells")
 
 
 def _buffer_rows(buffer: ReplayBuffer) -> dict:
@@ -264,7 +311,8 @@ def _compare_selection(name: str, got: GoExplore, expected: GoExplore) -> None:
             detail = "; ".join(f"cell {c} chosen {n_g} times, expected {n_e}" for c, n_e, n_g in moved[:3])
             raise AssertionError(f"{name}: wrong selection in agent {i} ({NAMES[i]})'s archive: {detail}. Draw "
                                  "the cell with explorer.rng.choice(len(cells), p=p), p from the weights "
-                                 "1 / sqrt(chosen + 1), and count the choice (entry.chosen += 1)")
+                                 "1 / (chosen + 1) ** explorer.config.selection_power, and count the choice "
+                                 "(entry.chosen += 1)")
 
 
 def _compare_archives(name: str, got: GoExplore, expected: GoExplore) -> None:
@@ -286,24 +334,58 @@ def _compare_archives(name: str, got: GoExplore, expected: GoExplore) -> None:
             if not np.array_equal(y.actions, x.actions) or not np.allclose(y.returns, x.returns):
                 raise AssertionError(f"{name}: wrong archive update in {owner}: cell {c} stores another way "
                                      "(actions from the reset, or returns along it)")
+            if y.snapshot.t != x.snapshot.t or not (np.allclose(y.snapshot.pos, x.snapshot.pos)
+                                                    and np.allclose(y.snapshot.vel, x.snapshot.vel)):
+                raise AssertionError(f"{name}: wrong archive update in {owner}: cell {c} stores another snapshot "
+                                     "(the game after each step of the phase: explorer.game.snapshot(), taken after "
+                                     "the step)")
 
 
 def check_explore_phase(explore_phase) -> bool:
     """``explore_phase(explorer, buffer, episode)``: one phase, as ``GoExplore.explore`` (random actions).
 
-    Runs ``PHASES`` phases of each on copies of one explorer and compares the buffers
-    (transition by transition), the drivers, and every archive's counts, cells and ways.
+    Runs ``PHASES`` phases of each on copies of one explorer and compares, phase by phase, the driver, the
+    selected cell, the buffer (the earliest wrong field at the earliest step), and every archive's counts,
+    cells, ways and snapshots; on the defaults, then on a second configuration (phase length, power).
     """
+    if _explore_phase(explore_phase, goexplore_fixture()) is NOT_WRITTEN:
+        return False
+    on_second("explore_phase", lambda: _explore_phase(explore_phase, goexplore_fixture(SECOND_GOEXPLORE)),
+              f"{SECOND_GOEXPLORE.explore_steps} steps per phase, selection power {SECOND_GOEXPLORE.selection_power}")
+    return correct("explore_phase", f"{PHASES} phases store the same transitions and make the same archive updates "
+                   "as GoExplore.explore, on the defaults and a second configuration", explore_phase)
+
+
+FIELDS = ("obs", "actions", "rewards", "next_obs")
+"""A step's stored fields in the order they arise: at one step, a wrong obs comes before a wrong action."""
+
+
+def _driver(before: GoExplore, after: GoExplore) -> int | None:
+    """Whose archive a phase chose from: the one whose chosen counts grew."""
+    grew = [i for i, (b, a) in enumerate(zip(before.archives, after.archives))
+            if sum(e.chosen for e in a.entries.values()) > sum(e.chosen for e in b.entries.values())]
+    return grew[0] if len(grew) == 1 else None
+
+
+def _explore_phase(explore_phase, start: GoExplore):
     name = "explore_phase"
-    start = goexplore_fixture()
+    steps = start.config.explore_steps
     expected, got = copy.deepcopy(start), copy.deepcopy(start)
-    capacity = PHASES * EXPLORE_STEPS
+    blocked(got, "explore", name)  # the student's copy
+    capacity = PHASES * steps
     buffer_e = ReplayBuffer(capacity, start.n_agents, expected.game.max_obs_dim)
     buffer_g = ReplayBuffer(capacity, start.n_agents, got.game.max_obs_dim)
     for k in range(PHASES):
+        before_e, before_g = copy.deepcopy(expected), copy.deepcopy(got)
         expected.explore(buffer_e, episode=1 + k)
         if call(name, explore_phase, got, buffer_g, 1 + k) is NOT_WRITTEN:
-            return False
+            return NOT_WRITTEN
+        driver_e, driver_g = _driver(before_e, expected), _driver(before_g, got)
+        if driver_g != driver_e:
+            which = "no archive, or several," if driver_g is None else f"agent {driver_g} ({NAMES[driver_g]})'s archive"
+            raise AssertionError(f"{name}: phase {k}: the cell was chosen from {which}, expected agent {driver_e} "
+                                 f"({NAMES[driver_e]})'s: choose the driver with explorer.driver() first, then count "
+                                 "the phase (explorer.phases += 1)")
         if got.phases != expected.phases:
             raise AssertionError(f"{name}: phase {k}: explorer.phases is {got.phases}, expected {expected.phases}: "
                                  "count each phase (explorer.phases += 1) right after choosing its driver")
@@ -313,25 +395,26 @@ def check_explore_phase(explore_phase) -> bool:
             raise AssertionError(f"{name}: phase {k}: " + str(error)[len(name) + 2:]) from None
         if len(buffer_g) != len(buffer_e):
             raise AssertionError(f"{name}: phase {k}: the buffer holds {len(buffer_g)} transitions, expected "
-                                 f"{len(buffer_e)} ({EXPLORE_STEPS} per phase: buffer.add every step)")
+                                 f"{len(buffer_e)} ({steps} per phase: buffer.add every step)")
         rows_g, rows_e = _buffer_rows(buffer_g), _buffer_rows(buffer_e)
-        for field in ("obs", "actions", "rewards", "next_obs"):
+        first = {}
+        for field in FIELDS:
             bad = np.flatnonzero(~np.all(np.isclose(rows_g[field], rows_e[field]).reshape(len(buffer_e), -1), axis=1))
             if len(bad):
-                t = int(bad[0])
-                step = t - k * EXPLORE_STEPS
-                cause = {
-                    "obs": "the phase must start from the chosen cell: restore its snapshot "
-                           "(explorer.game.restore(entry.snapshot)), whose observation is the first obs",
-                    "actions": "draw the first previous action with explorer.rng.integers(0, N_ACTIONS, n_agents), "
-                               "then each step's with explorer.explore_actions(obs, previous, None)",
-                }.get(field, "store (obs, a, r, next_obs) of each step, in order")
-                raise AssertionError(f"{name}: phase {k}, step {step}: the stored {field} differ from the "
-                                     f"library's. Likely cause: {cause}")
+                first[field] = int(bad[0])
+        if first:
+            field = min(first, key=lambda f: (first[f], FIELDS.index(f)))  # the earliest step, then the earliest field
+            step = first[field] - k * steps
+            cause = {
+                "obs": "the phase must start from the chosen cell: restore its snapshot "
+                       "(explorer.game.restore(entry.snapshot)), whose observation is the first obs",
+                "actions": "draw the first previous action with explorer.rng.integers(0, N_ACTIONS, n_agents), "
+                           "then each step's with explorer.explore_actions(obs, previous, None)",
+            }.get(field, "store (obs, a, r, next_obs) of each step, in order")
+            raise AssertionError(f"{name}: phase {k}, step {step}: the stored {field} differ from the "
+                                 f"library's. Likely cause: {cause}")
         _compare_archives(name, got, expected)
     if got.rng.bit_generator.state != expected.rng.bit_generator.state:
         raise AssertionError(f"{name}: the explorer's rng drew a different number of values than the library's "
                              "(one choice of the cell, one first previous action, then explore_actions each step)")
-    return correct(name, f"{PHASES} phases store the same transitions and make the same archive updates "
-                          "as GoExplore.explore")
-
+    return None
