@@ -37,15 +37,22 @@ from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
 
 
+def checked_twice(name: str, fn, run, defaults, second, what: str, right: str) -> bool:
+    """``run(fn, fixture)`` on the defaults' fixture, then on the second configuration's (``what``); False while
+    ``fn`` is not written yet, else the line that says it is right (:func:`correct`)."""
+    if run(fn, defaults()) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: run(fn, second()), what)
+    return correct(name, right, fn)
+
+
 # -- notebook 01: the critic ----------------------------------------------------------------
 def check_critic_target(critic_target) -> bool:
     """``critic_target(learner, rewards, next_obs) -> (A, B)``: y_i = r_i + gamma * Q'_i(O', a'_1..a'_n)."""
-    if _critic_target(critic_target, maddpg_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("critic_target", lambda: _critic_target(critic_target, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
-              f"gamma {SECOND_MADDPG.gamma}, a batch of {SECOND_BATCH}")
-    return correct("critic_target", "y matches MADDPG.critic_targets for all agents, on the defaults and a second "
-                   "configuration", critic_target)
+    return checked_twice("critic_target", critic_target, _critic_target, maddpg_fixture,
+                         lambda: maddpg_fixture(SECOND_MADDPG, SECOND_BATCH),
+                         f"gamma {SECOND_MADDPG.gamma}, a batch of {SECOND_BATCH}",
+                         "y matches MADDPG.critic_targets for all agents, on the defaults and a second configuration")
 
 
 def _critic_target(critic_target, fixture):
@@ -84,12 +91,10 @@ def _critic_target(critic_target, fixture):
 
 def check_critic_loss(critic_loss) -> bool:
     """``critic_loss(learner, obs, actions_onehot, targets) -> (A,)``: mean_b (Q_i(O, a_1..a_n) - y_i)^2."""
-    if _critic_loss(critic_loss, maddpg_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("critic_loss", lambda: _critic_loss(critic_loss, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
-              f"a batch of {SECOND_BATCH}")
-    return correct("critic_loss", "losses and every critic's gradient match MADDPG.critic_loss, on the defaults and "
-                   "a second configuration", critic_loss)
+    return checked_twice("critic_loss", critic_loss, _critic_loss, maddpg_fixture,
+                         lambda: maddpg_fixture(SECOND_MADDPG, SECOND_BATCH), f"a batch of {SECOND_BATCH}",
+                         "losses and every critic's gradient match MADDPG.critic_loss, on the defaults and a second "
+                         "configuration")
 
 
 def _critic_loss(critic_loss, fixture):
@@ -141,12 +146,11 @@ def check_reaches_its_own(name: str, i: int, grads, network: str, if_missing: st
 # -- notebook 01: the actor ------------------------------------------------------------------
 def check_actor_loss(actor_loss) -> bool:
     """``actor_loss(learner, obs, actions_onehot) -> (A,)``: -Q_i(O, a_1..GS(mu_i(o_i))..a_n) + logit penalty."""
-    if _actor_loss(actor_loss, maddpg_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("actor_loss", lambda: _actor_loss(actor_loss, maddpg_fixture(SECOND_MADDPG, SECOND_BATCH)),
-              f"actor_logit_reg {SECOND_MADDPG.actor_logit_reg:g}, a batch of {SECOND_BATCH}")
-    return correct("actor_loss", "losses and every actor's gradient match MADDPG.actor_loss, straight-through, on the "
-                   "defaults and a second configuration", actor_loss)
+    return checked_twice("actor_loss", actor_loss, _actor_loss, maddpg_fixture,
+                         lambda: maddpg_fixture(SECOND_MADDPG, SECOND_BATCH),
+                         f"actor_logit_reg {SECOND_MADDPG.actor_logit_reg:g}, a batch of {SECOND_BATCH}",
+                         "losses and every actor's gradient match MADDPG.actor_loss, straight-through, on the "
+                         "defaults and a second configuration")
 
 
 def _actor_loss(actor_loss, fixture):
@@ -205,12 +209,9 @@ def _penalty_only_grads(learner: MADDPG, obs: torch.Tensor, i: int) -> list[torc
 # -- notebook 02: the intrinsic reward ---------------------------------------------------------
 def check_intrinsic_reward(intrinsic_reward) -> bool:
     """``intrinsic_reward(icm, obs, actions, next_obs) -> (B, A)``: eta * 1/2 ||x'_{t+1} - x_{t+1}||^2."""
-    if _intrinsic_reward(intrinsic_reward, icm_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("intrinsic_reward", lambda: _intrinsic_reward(intrinsic_reward, icm_fixture(SECOND_ICM, SECOND_BATCH)),
-              f"eta {SECOND_ICM.eta}, a batch of {SECOND_BATCH}")
-    return correct("intrinsic_reward", "r^ir matches ICM.intrinsic_reward for all agents, on the defaults and a second "
-                   "configuration", intrinsic_reward)
+    return checked_twice("intrinsic_reward", intrinsic_reward, _intrinsic_reward, icm_fixture,
+                         lambda: icm_fixture(SECOND_ICM, SECOND_BATCH), f"eta {SECOND_ICM.eta}, a batch of {SECOND_BATCH}",
+                         "r^ir matches ICM.intrinsic_reward for all agents, on the defaults and a second configuration")
 
 
 def _intrinsic_reward(intrinsic_reward, fixture):
@@ -246,12 +247,9 @@ def _intrinsic_reward(intrinsic_reward, fixture):
 # -- notebook 03: selection and the exploration phase ------------------------------------------
 def check_selection_weights(selection_weights) -> bool:
     """``selection_weights(archive, power) -> (cells, p)``: p(c) proportional to 1 / (chosen(c) + 1) ** power."""
-    if _selection_weights(selection_weights, goexplore_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("selection_weights", lambda: _selection_weights(selection_weights, goexplore_fixture(SECOND_GOEXPLORE)),
-              f"power {SECOND_GOEXPLORE.selection_power}")
-    return correct("selection_weights", "probabilities match Archive.weights on the prey's cells, on the defaults and "
-                   "a second power", selection_weights)
+    return checked_twice("selection_weights", selection_weights, _selection_weights, goexplore_fixture,
+                         lambda: goexplore_fixture(SECOND_GOEXPLORE), f"power {SECOND_GOEXPLORE.selection_power}",
+                         "probabilities match Archive.weights on the prey's cells, on the defaults and a second power")
 
 
 def _selection_weights(selection_weights, explorer):
@@ -348,13 +346,12 @@ def check_explore_phase(explore_phase) -> bool:
     selected cell, the buffer (the earliest wrong field at the earliest step), and every archive's counts,
     cells, ways and snapshots; on the defaults, then on a second configuration (phase length, power).
     """
-    if _explore_phase(explore_phase, goexplore_fixture()) is NOT_WRITTEN:
-        return False
-    on_second("explore_phase", lambda: _explore_phase(explore_phase, goexplore_fixture(SECOND_GOEXPLORE)),
-              f"{SECOND_GOEXPLORE.explore_steps} steps per phase, selection power {SECOND_GOEXPLORE.selection_power}")
-    return correct("explore_phase", f"{PHASES} phases store the same transitions and make the same archive updates "
-                   "as GoExplore.explore, on the defaults and a second configuration", explore_phase)
-
+    return checked_twice("explore_phase", explore_phase, _explore_phase, goexplore_fixture,
+                         lambda: goexplore_fixture(SECOND_GOEXPLORE),
+                         f"{SECOND_GOEXPLORE.explore_steps} steps per phase, selection power "
+                         f"{SECOND_GOEXPLORE.selection_power}",
+                         f"{PHASES} phases store the same transitions and make the same archive updates as "
+                         "GoExplore.explore, on the defaults and a second configuration")
 
 FIELDS = ("obs", "actions", "rewards", "next_obs")
 """A step's stored fields in the order they arise: at one step, a wrong obs comes before a wrong action."""
