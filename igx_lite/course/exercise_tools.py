@@ -54,7 +54,8 @@ def random_buffer(game: TagGame, seed: int) -> ReplayBuffer:
     return buffer
 
 
-def maddpg_fixture(config: MADDPGConfig = MADDPGConfig(), batch: int = BATCH) -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
+def maddpg_fixture(config: MADDPGConfig = MADDPGConfig(),
+                   batch: int = BATCH) -> tuple[MADDPG, tuple[torch.Tensor, ...]]:
     """A learner after two updates (so its target networks differ from the online ones) and a batch.
 
     The batch: obs (B, A, D), actions (B, A), rewards (B, A), next_obs (B, A, D).

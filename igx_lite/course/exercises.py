@@ -210,7 +210,8 @@ def _penalty_only_grads(learner: MADDPG, obs: torch.Tensor, i: int) -> list[torc
 def check_intrinsic_reward(intrinsic_reward) -> bool:
     """``intrinsic_reward(icm, obs, actions, next_obs) -> (B, A)``: eta * 1/2 ||x'_{t+1} - x_{t+1}||^2."""
     return checked_twice("intrinsic_reward", intrinsic_reward, _intrinsic_reward, icm_fixture,
-                         lambda: icm_fixture(SECOND_ICM, SECOND_BATCH), f"eta {SECOND_ICM.eta}, a batch of {SECOND_BATCH}",
+                         lambda: icm_fixture(SECOND_ICM, SECOND_BATCH),
+                         f"eta {SECOND_ICM.eta}, a batch of {SECOND_BATCH}",
                          "r^ir matches ICM.intrinsic_reward for all agents, on the defaults and a second configuration")
 
 
