@@ -2,6 +2,7 @@
 
 import json
 import re
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,3 +23,30 @@ def test_every_serve_web_binds_localhost():
     unbound = [f"{where}: {line.strip()}" for where, text in texts() for line in text.splitlines()
                if re.search(r"--serve-web", line) and "--bind" not in line]
     assert not unbound, "\n".join(unbound)
+
+
+def test_the_notebooks_runs_go_to_igx_runs_or_the_ignored_runs_folder_never_a_tracked_one(tmp_path, monkeypatch):
+    from igx_lite.checkpoint import FileError
+    from igx_lite.lab.files import RUNS_VARIABLE, runs_folder, shown
+
+    monkeypatch.delenv(RUNS_VARIABLE, raising=False)
+    assert runs_folder() == ROOT / "runs" and shown(runs_folder()) == Path("runs")
+    monkeypatch.setenv(RUNS_VARIABLE, str(tmp_path / "mine"))
+    assert runs_folder() == (tmp_path / "mine").resolve() and shown(runs_folder()) == (tmp_path / "mine").resolve()
+    for tracked in ("data", "notebooks", "."):
+        monkeypatch.setenv(RUNS_VARIABLE, str(ROOT / tracked))
+        try:
+            runs_folder()
+        except FileError as err:
+            assert "lies inside the repository's tracked files" in str(err)
+        else:
+            raise AssertionError(f"IGX_RUNS={ROOT / tracked} was accepted")
+    ignored = subprocess.run(["git", "check-ignore", "-q", "runs/x.rrd"], cwd=ROOT)
+    assert ignored.returncode == 0, "runs/ is not ignored by git"
+
+
+def test_no_notebook_writes_under_the_repository_but_through_runs_folder():
+    """Every path a notebook writes a run or a recording to comes from runs_folder() (IGX_RUNS), not ROOT / "runs"."""
+    for where, text in texts():
+        if where.endswith(".ipynb") or ".ipynb cell" in where:
+            assert 'ROOT / "runs"' not in text, where

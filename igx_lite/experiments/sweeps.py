@@ -26,7 +26,8 @@ from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import ConfigError
 from igx_lite.experiments.paper import EXPERIMENTS, group_config, group_regime, groups_of
 from igx_lite.experiments.tables import TABLE_KEYS, experiment_text, format_table, group_results
-from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
+from igx_lite.lab.files import (atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries,
+                               shown)
 from igx_lite.lab.provenance import provenance
 from igx_lite.lab.run_folder import RunFolderError, evaluate_settings, read_metrics
 from igx_lite.lab.sweep import RunSpec, run_all
@@ -233,10 +234,10 @@ def write_training_recording(out: str | Path = "data", preset: str = "default", 
     return written
 
 
-def rerun_experiment(name: str, root: Path, smoke: bool, rerun: bool, seeds: int, preset: str) -> dict | None:
+def rerun_experiment(name: str, runs: Path, smoke: bool, rerun: bool, seeds: int, preset: str) -> dict | None:
     """The notebooks' "running it yourself" cell: under test (``smoke``) the whole path, tiny, in a temporary
-    folder, its numbers labelled as meaningless; with ``rerun`` the experiment trained again into ``root/runs``;
-    else only the command that would do it."""
+    folder, its numbers labelled as meaningless; with ``rerun`` the experiment trained again into ``runs``
+    (:func:`igx_lite.lab.files.runs_folder`); else only the command that would do it."""
     import shutil
     import tempfile
 
@@ -245,12 +246,13 @@ def rerun_experiment(name: str, root: Path, smoke: bool, rerun: bool, seeds: int
         print("SMOKE RUN (make test): a few tiny runs, to prove the path works; its numbers mean nothing.\n")
         result = reproduce((name,), seeds=2, out=out, smoke=True, workers=1, progress=False)
     elif rerun:
-        out = root / "runs"
+        out = runs
         result = reproduce((name,), seeds=seeds, preset=preset, out=out, workers=2)
     else:
+        where = shown(runs)
         print(f"RERUN = False: nothing trained. Set RERUN = True in the parameters to train {name} again "
-              f"({seeds} seeds, preset {preset}) into runs/{preset}/; the command line does the same:\n"
-              f"    python -m igx_lite reproduce {name} --seeds {seeds} --preset {preset} --out runs")
+              f"({seeds} seeds, preset {preset}) into {where}/{preset}/; the command line does the same:\n"
+              f"    python -m igx_lite reproduce {name} --seeds {seeds} --preset {preset} --out {where}")
         return None
     print(format_table(name, result["groups"], "train"))  # reproduce printed the test tables
     print(f"\nwrote {sorted(p.name for p in (out / result['preset']).iterdir())} under {out / result['preset']}")

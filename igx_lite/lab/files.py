@@ -86,8 +86,32 @@ def remove_temporaries(folder: str | Path) -> list[Path]:
 
 PACKAGE = Path(igx_lite.__file__).resolve().parent
 """The ``igx_lite`` package's own folder (its rooms are folders inside it)."""
+RUNS_VARIABLE = "IGX_RUNS"
+"""An environment variable naming the folder the notebooks write their own runs and recordings into."""
 ROOT_VARIABLE = "IGX_ROOT"
 """An environment variable naming the repository, for notebooks run from outside it."""
+
+
+def runs_folder() -> Path:
+    """Where the notebooks write their own runs and recordings: ``$IGX_RUNS`` if set, else the repository's
+    ``runs/``, which git ignores. A folder inside the repository but outside ``runs/`` (``data/``, the
+    notebooks) is refused: a notebook run never writes into tracked paths."""
+    named = os.environ.get(RUNS_VARIABLE)
+    default = repository_root() / "runs"
+    if not named:
+        return default
+    folder = Path(named).expanduser().resolve()
+    root = repository_root().resolve()
+    if folder.is_relative_to(root) and not folder.is_relative_to(default.resolve()):
+        raise FileError(f"{RUNS_VARIABLE}={named!r} lies inside the repository's tracked files ({root}): choose a "
+                        f"folder outside it, or under {default}")
+    return folder
+
+
+def shown(path: str | Path) -> Path:
+    """A path as a reader types it from the repository root: relative when inside the repository, else as is."""
+    path, root = Path(path).resolve(), repository_root().resolve()
+    return path.relative_to(root) if path.is_relative_to(root) else path
 
 
 def repository_root() -> Path:
