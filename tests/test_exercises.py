@@ -325,3 +325,33 @@ def test_a_wrong_snapshot_in_the_archive_is_named_as_a_snapshot():
             explorer.game.snapshot = snapshot
 
     fails(exercises.check_explore_phase, stale_snapshots, "stores another snapshot")
+
+
+# -- notebook 07: Welch's p and the IQM on the committed runs ----------------------------------
+DATA = __import__("igx_lite.lab.files", fromlist=["repository_root"]).repository_root() / "data"
+
+
+def test_the_notebook_07_checks_accept_the_references_and_name_the_usual_mistakes(capsys):
+    from scipy import stats
+
+    assert exercises.check_welch_p(solutions.welch_p, DATA) and exercises.check_iqm(solutions.iqm, DATA)
+    assert capsys.readouterr().out.count("the REFERENCE solution") == 2
+
+    def stub(*args):
+        raise NotImplementedError
+
+    assert exercises.check_welch_p(stub, DATA) is False and exercises.check_iqm(stub, DATA) is False
+    assert capsys.readouterr().out.count("not written yet") == 2
+    fails(lambda f: exercises.check_welch_p(f, DATA), lambda a, b: stats.ttest_ind(a, b).pvalue,
+          "wrong value for Go-Explore (live) against MADDPG", "Student's test with pooled variances")
+    fails(lambda f: exercises.check_iqm(f, DATA), lambda v: float(np.mean(v)), "the mean of all the values")
+    fails(lambda f: exercises.check_iqm(f, DATA), lambda v: float(np.asarray(v)[len(v) // 4: len(v) - len(v) // 4].mean()),
+          "of the *sorted* values")
+
+    def library(v):
+        from igx_lite.experiments.statistics import iqm
+
+        return iqm(v)
+
+    fails(lambda f: exercises.check_iqm(f, DATA), library, "it calls igx_lite.experiments.statistics.iqm")
+    assert exercises.check_welch_p(lambda a, b: float(stats.ttest_ind(a, b, equal_var=False).pvalue), DATA)

@@ -122,3 +122,23 @@ def explore_phase(explorer, buffer, episode):
     explorer.add_trajectory(entry.seed, way, np.array(positions), np.array(returns), snapshots, episode,
                             start=entry.length)
     return cell
+
+
+# -- notebook 07: reading an experiment's committed runs -------------------------------------
+def welch_p(a, b):
+    """Welch's two-sided p-value: t = (mean a - mean b) / sqrt(s_a^2 / n_a + s_b^2 / n_b), with the
+    Welch-Satterthwaite degrees of freedom, against Student's t distribution."""
+    from scipy import stats
+
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    t = (a.mean() - b.mean()) / np.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    return float(2 * stats.t.sf(abs(t), df))
+
+
+def iqm(values):
+    """The mean of the middle half of the sorted values: drop the lowest and the highest quarter (n // 4 each)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    q = len(x) // 4
+    return float(x[q: len(x) - q].mean())
