@@ -8,6 +8,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 import rerun as rr
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 from igx_lite.env import GameConfig, TagGame
@@ -243,21 +244,45 @@ def blueprint_views(path) -> dict:
     return views
 
 
-def test_the_arena_view_holds_every_agent_of_every_frame(episodes, tmp_path):
+def view_bounds(views: dict) -> dict:
+    """Each spatial view's name -> its visual bounds (x_range, y_range)."""
+    names = {p: v["ViewBlueprint:display_name"][0][0] for p, v in views.items() if "ViewBlueprint:display_name" in v}
+    return {names[p.rsplit("/", 1)[0]]: v["VisualBounds2D:range"][0][0] for p, v in views.items()
+            if p.endswith("/VisualBounds2D")}
+
+
+def test_the_arena_fills_its_view_and_a_zoomed_out_view_holds_every_agent_of_every_frame(episodes, tmp_path):
+    from igx_lite.viz.recording import VIEW_BOUNDS_HALF
+
     scene, traces = episodes
     far = dataclasses.replace(traces[0], positions=traces[0].positions.copy())
     far.positions[3, 1] = [-7.5, 2.0]  # a predator far off the arena
-    views = blueprint_views(write_episodes(tmp_path / "far.rrd", scene, [far]))
-    (bounds,) = [v for p, v in views.items() if p.endswith("/VisualBounds2D")]
-    box = bounds["VisualBounds2D:range"][0][0]
-    assert box["x_range"][0] <= -7.5 and box["x_range"][1] >= 7.5 and box["y_range"][0] <= -7.5
+    bounds = view_bounds(blueprint_views(write_episodes(tmp_path / "far.rrd", scene, [far])))
+    arena = next(b for name, b in bounds.items() if name.startswith("arena"))
+    assert arena["x_range"] == [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF] == arena["y_range"]  # the arena, plus a margin
+    every = next(b for name, b in bounds.items() if name.startswith("zoomed out"))
+    assert every["x_range"][0] <= -7.5 and every["x_range"][1] >= 7.5 and every["y_range"][0] <= -7.5
+
+
+def test_the_layout_opens_for_a_first_look(recorded):
+    """Side panels collapsed, the timeline paused, titles that begin with what distinguishes them."""
+    path, _ = recorded
+    views = blueprint_views(path)
+    parts = set(views)
+    assert {"/blueprint_panel", "/selection_panel", "/time_panel"} <= parts, sorted(parts)
+    collapsed, paused = rrb.components.PanelState.Collapsed.value, rrb.components.PlayState.Paused.value
+    assert views["/blueprint_panel"]["PanelBlueprint:state"] == [[collapsed]]
+    assert views["/selection_panel"]["PanelBlueprint:state"] == [[collapsed]]
+    assert views["/time_panel"]["TimePanelBlueprint:play_state"] == [[paused]]
+    names = [v["ViewBlueprint:display_name"][0][0] for v in views.values() if "ViewBlueprint:display_name" in v]
+    assert all(not name.startswith(("predator", "Predator")) for name in names) and len(set(names)) == len(names)
 
 
 def test_intrinsic_rewards_have_their_own_plot_apart_from_extrinsic(episodes, recorded):
     path, _ = recorded
     names = [v["ViewBlueprint:display_name"][0][0] for v in blueprint_views(path).values() if "ViewBlueprint:display_name" in v]
-    assert "Intrinsic rewards, every agent" in names
-    assert "Predators' extrinsic rewards" in names and "Prey's extrinsic rewards" in names
+    assert "intrinsic rewards · every agent" in names
+    assert "rewards · predators" in names and "rewards · prey" in names
 
 
 def test_writing_leaves_the_global_recording_alone(episodes, tmp_path):
@@ -321,9 +346,9 @@ def test_bad_input_raises_one_clear_error_and_writes_nothing(what, args, kwargs,
     assert not (tmp_path / "out").exists()
 
 
-def test_episode_recordings_open_playing_their_episodes_in_a_loop(episodes, tmp_path):
-    """Not parked on the last frame: the time panel plays the episodes, looping over all of them."""
-    from rerun.blueprint.components import LoopMode, PlayState
+def test_episode_recordings_open_paused_on_the_global_step_timeline(episodes, tmp_path):
+    """Not playing away from the reader: the time panel opens paused, on the global step (Space plays it)."""
+    from rerun.blueprint.components import PlayState
 
     scene, traces = episodes
     path = write_episodes(tmp_path / "play.rrd", scene, traces)
@@ -335,5 +360,4 @@ def test_episode_recordings_open_playing_their_episodes_in_a_loop(episodes, tmp_
             batch = chunk.to_record_batch()
             panel.update({name: batch.column(name).to_pylist() for name in batch.schema.names})
     assert panel["TimePanelBlueprint:timeline"] == [["global_step"]]
-    assert panel["TimePanelBlueprint:play_state"] == [[PlayState.Playing.value]]
-    assert panel["TimePanelBlueprint:loop_mode"] == [[LoopMode.All.value]]
+    assert panel["TimePanelBlueprint:play_state"] == [[PlayState.Paused.value]]

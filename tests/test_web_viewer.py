@@ -132,6 +132,53 @@ def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
             browser.close()
 
 
+EPISODES = repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"
+ARENA_GREY = (128 / 255,) * 3
+"""The arena's border (igx_lite.viz.recording.log_arena)."""
+ARENA_SHARE = 0.25
+"""The arena's border must span at least this share of the screenshot's width (1500 px): its view, about as
+wide as it is tall, holds 2/5 of the width once the side panels are collapsed, and the arena, [-1, 1] in
+bounds of [-1.5, 1.5], spans 2/3 of it. Bounded to every agent's reach instead (about +-10), as the
+recordings were before, it spanned about a twentieth."""
+
+
+def longest_run(image: np.ndarray, color) -> int:
+    """The longest horizontal run of pixels within TOLERANCE of ``color``, over every row: a drawn line."""
+    near = np.all(np.abs(image[..., :3] - np.asarray(color)) < TOLERANCE, axis=-1)
+    best = 0
+    for row in near:
+        edges = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        if len(starts):
+            best = max(best, int((ends - starts).max()))
+    return best
+
+
+@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+def test_an_episode_recordings_arena_fills_its_view_in_the_web_viewer(tmp_path):
+    assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
+    with serve_web(EPISODES) as url:
+        browser = Browser(tmp_path / "profile")
+        try:
+            browser.call("Page.navigate", url=url)
+            deadline, run, width = time.monotonic() + SECONDS, 0, 1
+            while time.monotonic() < deadline:
+                time.sleep(5)
+                image = browser.screenshot()
+                width = image.shape[1]
+                run = longest_run(image, ARENA_GREY)
+                if run >= ARENA_SHARE * width:
+                    break
+            else:
+                import matplotlib.image
+
+                matplotlib.image.imsave(tmp_path / "last.png", image)
+                pytest.fail(f"after {SECONDS} s the arena's border spans {run} of {width} pixels, expected at least "
+                            f"{ARENA_SHARE:.0%}; last screenshot: {tmp_path / 'last.png'}")
+        finally:
+            browser.close()
+
+
 def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
     from igx_lite.viz.viewer import show_inline, web_url
 

@@ -36,7 +36,7 @@ from igx_lite.train_config import MAX_SEED
 
 RESULTS = "results.json"
 
-RECORDED_EPISODES = 2
+RECORDED_EPISODES = 10
 """Test episodes recorded per run group (seed 0's trained policy)."""
 FIGURE_DPI = 90
 """Resolution of the figures under figures/."""

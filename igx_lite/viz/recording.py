@@ -101,45 +101,45 @@ def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
 
 
 def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
-    """The default layout: the arena on the left (``[-half, half]^2``); rewards per role, a plot per
-    extra reward (e.g. intrinsic) and the returns on the right."""
+    """The default layout, made for a first look: the arena filling its view (``[-VIEW_BOUNDS_HALF,
+    VIEW_BOUNDS_HALF]^2``) with a small zoomed-out view below it that holds every agent of every frame
+    (``[-half, half]^2``); on the right the rewards per role, a plot per extra reward (e.g. intrinsic) and
+    the returns, one point per episode. Titles put the distinguishing word first; the side panels start
+    collapsed and the timeline paused, at its start."""
     agents = scene.names[: scene.n_agents]
     predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
-    bounds = [-half, half]
+    arena, every = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], [-half, half]
     extras = [key for key in series_keys if key != "extrinsic"]
+    corner = rrb.PlotLegend(corner="LeftTop")  # out of the way of the late steps, where the rewards come
+
+    def plot(name: str, contents) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin="rewards", contents=contents, plot_legend=corner)
+
+    plots = [
+        # One plot per role: predators share +10 per catch, the prey's rewards are negative, so one axis for
+        # both would flatten both.
+        plot("rewards · predators", [f"+ /rewards/{name}/extrinsic" for name in predators]),
+        plot("rewards · prey", [f"+ /rewards/{name}/extrinsic" for name in prey]),
+        *[plot(f"{key} rewards · every agent", [f"+ /rewards/{name}/{key}" for name in agents]) for key in extras],
+        rrb.TimeSeriesView(name="returns · one point per episode (extrinsic)", origin="episode/return",
+                           plot_legend=corner),
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(
-                name=f"Arena (+y up; {len(predators)} predators, {len(prey)} prey; hover for roles)",
-                origin="world",
-                visual_bounds=rrb.VisualBounds2D(x_range=bounds, y_range=bounds),
-            ),
+            # The arena about as wide as it is tall, so that it fills its view.
+            rrb.Spatial2DView(name=f"arena · +y up, {len(predators)} predators, {len(prey)} prey", origin="world",
+                              visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)),
             rrb.Vertical(
-                # One plot per role: predators share +10 per catch, the prey's
-                # rewards are negative, so one axis for both would flatten both.
-                rrb.TimeSeriesView(
-                    name="Predators' extrinsic rewards",
-                    origin="rewards",
-                    contents=[f"+ /rewards/{name}/extrinsic" for name in predators],
-                ),
-                rrb.TimeSeriesView(
-                    name="Prey's extrinsic rewards",
-                    origin="rewards",
-                    contents=[f"+ /rewards/{name}/extrinsic" for name in prey],
-                ),
-                *[
-                    rrb.TimeSeriesView(
-                        name=f"{key.capitalize()} rewards, every agent",
-                        origin="rewards",
-                        contents=[f"+ /rewards/{name}/{key}" for name in agents],
-                    )
-                    for key in extras
-                ],
-                rrb.TimeSeriesView(name="Episode returns (extrinsic)", origin="episode/return"),
+                rrb.Spatial2DView(name="zoomed out · every agent, every frame", origin="world",
+                                  visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every)),
+                *plots,
+                row_shares=[2] + [1] * len(plots),
             ),
-            column_shares=[3, 2],
+            column_shares=[2, 3],
         ),
-        rrb.TimePanel(timeline="global_step", play_state="playing", loop_mode="all"),  # plays the episodes, looping
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline="global_step", play_state="paused"),  # press play (or Space) to watch
     )
 
 
@@ -190,7 +190,10 @@ def write_episodes(
         if default_blueprint is None:
             default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
         stream = rec.binary_stream()
-        rec.set_sinks(stream, default_blueprint=default_blueprint)  # before logging anything
+        # Before logging anything, and active as well as default: in the bytes it follows the recording's own
+        # header, and a viewer that has already made a layout for the recording takes a blueprint that is
+        # only a default as a default for later (rerun's send_blueprint).
+        rec.send_blueprint(default_blueprint, make_active=True, make_default=True)
         log_scene(rec, scene, keys)
         for trace, start, episode in zip(traces, starts, episode_ids):
             log_episode(rec, scene, trace, start, episode)
@@ -219,8 +222,9 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
         if i < scene.n_agents:
             entity, label, class_id = f"world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
         else:
-            entity, label, class_id = f"world/landmarks/{name}", name, LANDMARK
-        style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id)
+            entity, label, class_id = f"world/landmarks/{name}", None, LANDMARK  # hover names it; labels overlap
+        style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id,
+                                        show_labels=label is not None)
         rec.log(entity, style, static=True)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         if scene.view_radius is not None:
@@ -231,7 +235,8 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
         rec.log(f"world/trails/{name}", trail_style, static=True)
         for key in series_keys:
             rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
-        rec.log(f"episode/return/{name}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} return"), static=True)
+        rec.log(f"episode/return/{name}", rr.SeriesPoints(colors=rgb[i], names=f"{roles[i]} return", markers="circle",
+                                                          marker_sizes=4.0), static=True)
 
 
 CLASSES = (
