@@ -25,7 +25,7 @@ MAY_IMPORT = {
     "lab": {"method", "lab"},
     "experiments": {"method", "lab", "viz", "experiments"},
     "viz": {"method", "lab", "viz"},
-    "course": {"method", "course"},
+    "course": {"method", "lab", "experiments", "viz", "course"},
 }
 """Which parts each part's modules may import (a room's ``__init__`` says the same in words)."""
 EVERY_ROOM = {"igx_lite.lab.cli", "igx_lite.__main__"}

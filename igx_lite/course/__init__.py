@@ -2,5 +2,6 @@
 says what is wrong (``exercises``, with the fixtures and comparisons of ``exercise_tools``); the
 reference solutions (``solutions``).
 
-May import: the method and itself.
+May import: every part (the course teaches them all: notebook 07's checks read experiment 4's committed
+runs with ``igx_lite.experiments``); no other part imports the course.
 """
