@@ -162,16 +162,21 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     print(f"experiment 4: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds), {todo} to train: "
           f"about {left / 60:.0f} minutes on {workers} worker{'s' * (workers != 1)}"
           + ("" if not todo else "; stop at will, it resumes run by run"))
+    return run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress)
+
+
+def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
+             workers: int, executor=None, progress: bool = True, **extra) -> dict:
+    """Train the runs of an experiment of arms (4 and 5) that ``folder`` lacks, holding its lock, then write its
+    measures, analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last."""
     start = time.perf_counter()
-    folder = out / "exp4"
-    with folder_lock(folder, "reproduce exp4"):  # one sweep writes this folder at a time
+    with folder_lock(folder, f"reproduce {name}"):  # one sweep writes this folder at a time
         run_all(specs, workers=workers, executor=executor, progress=progress)
-        measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
-        analysis = analyse_arms(measures, PRIMARY, SECONDARY)
-        record = {"experiment": "exp4", "seeds": seeds, "smoke": smoke, "episodes": specs[0].config.episodes,
-                  "arms": {arm.label: arm.folder for arm in ARMS}, "measures": measures, "analysis": analysis,
-                  "sweep_seconds": round(time.perf_counter() - start, 1),
-                  "provenance": provenance(specs[0].command)}
+        measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in arms}
+        record = {"experiment": name, "seeds": seeds, **extra, "smoke": smoke, "episodes": specs[0].config.episodes,
+                  "arms": {arm.label: arm.folder for arm in arms}, "measures": measures,
+                  "analysis": analyse_arms(measures, primary, secondary),
+                  "sweep_seconds": round(time.perf_counter() - start, 1), "provenance": provenance(specs[0].command)}
         text = format_exp4(record)
         atomic_write_bytes(folder / "results.md", (text + "\n").encode())
         atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole

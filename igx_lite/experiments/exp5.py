@@ -21,15 +21,11 @@ with experiment 4's measures and analysis (:func:`igx_lite.experiments.exp4.anal
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from igx_lite.checkpoint import atomic_write_bytes
-from igx_lite.experiments.exp4 import EPISODES, SECONDS_PER_RUN, Arm, analyse_arms, arm_config, format_exp4, run_measures
-from igx_lite.lab.files import atomic_write_json, folder_lock
-from igx_lite.lab.provenance import provenance
+from igx_lite.experiments.exp4 import Arm, arm_config, estimate_seconds, run_arms
 from igx_lite.lab.run_folder import SUMMARY
-from igx_lite.lab.sweep import RunSpec, run_all
+from igx_lite.lab.sweep import RunSpec
 
 FIRST_SEED = 100
 """Run seeds FIRST_SEED.. FIRST_SEED + SEEDS - 1: never used by experiments 1-4 (0-29) nor their pilots (900-902)."""
@@ -84,27 +80,13 @@ def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     ``workers``), then write its results (results.json/.md)."""
     out = Path(out)
     specs = exp5_specs(out, seeds, smoke)
-    workers = getattr(executor, "cpus", workers)
-    todo = [s for s in specs if not (s.out / SUMMARY).exists()]
-    left = sum(SECONDS_PER_RUN[s.config.method] * s.config.episodes / EPISODES for s in todo) / max(workers, 1)
+    workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
+    todo = sum(not (s.out / SUMMARY).exists() for s in specs)
     print(f"experiment 5: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds, run seeds {FIRST_SEED}-"
-          f"{FIRST_SEED + seeds - 1}), {len(todo)} to train: about {left / 3600:.1f} hours on {workers} "
-          f"worker{'s' * (workers != 1)}" + ("" if not todo else "; stop at will, it resumes run by run"))
-    start = time.perf_counter()
-    folder = out / "exp5"
-    with folder_lock(folder, "reproduce exp5"):  # one sweep writes this folder at a time
-        run_all(specs, workers=workers, executor=executor, progress=progress)
-        measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in ARMS}
-        analysis = analyse_arms(measures, PRIMARY, SECONDARY)
-        record = {"experiment": "exp5", "seeds": seeds, "first_seed": FIRST_SEED, "smoke": smoke,
-                  "episodes": specs[0].config.episodes, "arms": {arm.label: arm.folder for arm in ARMS},
-                  "measures": measures, "analysis": analysis, "sweep_seconds": round(time.perf_counter() - start, 1),
-                  "provenance": provenance(specs[0].command)}
-        text = format_exp4(record)
-        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
-        atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole
-    print(text)
-    return record
+          f"{FIRST_SEED + seeds - 1}), {todo} to train: about {estimate_seconds(specs, workers) / 3600:.1f} hours on "
+          f"{workers} worker{'s' * (workers != 1)}" + ("" if not todo else "; stop at will, it resumes run by run"))
+    return run_arms("exp5", specs, ARMS, PRIMARY, SECONDARY, out / "exp5", seeds, smoke, workers, executor, progress,
+                    first_seed=FIRST_SEED)
 
 
 DESIGN_COMMIT = "3a0fc34"
