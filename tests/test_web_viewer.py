@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import time
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,29 +108,37 @@ class Browser:
         self.process.wait(timeout=10)
 
 
-@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
-def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
+def watch(recording, tmp_path, measure, enough, failure) -> None:
+    """Open ``recording`` in the web viewer in headless Chromium and take a screenshot every 5 s until
+    ``enough(measure(image), image)``; after SECONDS fail with ``failure(value, image)``, the last screenshot saved."""
     assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
-    assert RECORDING.is_file(), f"{RECORDING} is missing: python -m igx_lite reproduce recording"
-    with serve_web(RECORDING) as url:
+    assert Path(recording).is_file(), f"{recording} is missing: python -m igx_lite reproduce"
+    with serve_web(recording) as url:
         browser = Browser(tmp_path / "profile")
         try:
             browser.call("Page.navigate", url=url)
-            deadline, counts = time.monotonic() + SECONDS, {}
+            deadline = time.monotonic() + SECONDS
             while time.monotonic() < deadline:
                 time.sleep(5)
                 image = browser.screenshot()
-                counts = {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()}
-                if all(counts[what] >= n for what, (_, n) in ENOUGH.items()):
-                    break
-            else:
-                import matplotlib.image
+                value = measure(image)
+                if enough(value, image):
+                    return
+            import matplotlib.image
 
-                matplotlib.image.imsave(tmp_path / "last.png", image)
-                pytest.fail(f"after {SECONDS} s the viewer shows {counts} pixels, expected at least "
-                            f"{ {w: n for w, (_, n) in ENOUGH.items()} }; last screenshot: {tmp_path / 'last.png'}")
+            matplotlib.image.imsave(tmp_path / "last.png", image)
+            pytest.fail(f"after {SECONDS} s {failure(value, image)}; last screenshot: {tmp_path / 'last.png'}")
         finally:
             browser.close()
+
+
+@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
+    watch(RECORDING, tmp_path,
+          lambda image: {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()},
+          lambda counts, image: all(counts[what] >= n for what, (_, n) in ENOUGH.items()),
+          lambda counts, image: f"the viewer shows {counts} pixels, expected at least "
+                                f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
 
 
 EPISODES = repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"
@@ -156,27 +165,10 @@ def longest_run(image: np.ndarray, color) -> int:
 
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_an_episode_recordings_arena_fills_its_view_in_the_web_viewer(tmp_path):
-    assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
-    with serve_web(EPISODES) as url:
-        browser = Browser(tmp_path / "profile")
-        try:
-            browser.call("Page.navigate", url=url)
-            deadline, run, width = time.monotonic() + SECONDS, 0, 1
-            while time.monotonic() < deadline:
-                time.sleep(5)
-                image = browser.screenshot()
-                width = image.shape[1]
-                run = longest_run(image, ARENA_GREY)
-                if run >= ARENA_SHARE * width:
-                    break
-            else:
-                import matplotlib.image
-
-                matplotlib.image.imsave(tmp_path / "last.png", image)
-                pytest.fail(f"after {SECONDS} s the arena's border spans {run} of {width} pixels, expected at least "
-                            f"{ARENA_SHARE:.0%}; last screenshot: {tmp_path / 'last.png'}")
-        finally:
-            browser.close()
+    watch(EPISODES, tmp_path, lambda image: longest_run(image, ARENA_GREY),
+          lambda run, image: run >= ARENA_SHARE * image.shape[1],
+          lambda run, image: f"the arena's border spans {run} of {image.shape[1]} pixels, expected at least "
+                             f"{ARENA_SHARE:.0%}")
 
 
 def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
