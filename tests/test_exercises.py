@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch import nn
 
-from igx_lite.course import exercises, solutions
+from igx_lite.course import exercises, reading, solutions
 from igx_lite.maddpg import gumbel_max_onehot, gumbel_noise, gumbel_softmax
 
 
@@ -334,18 +334,18 @@ DATA = __import__("igx_lite.lab.files", fromlist=["repository_root"]).repository
 def test_the_notebook_07_checks_accept_the_references_and_name_the_usual_mistakes(capsys):
     from scipy import stats
 
-    assert exercises.check_welch_p(solutions.welch_p, DATA) and exercises.check_iqm(solutions.iqm, DATA)
+    assert reading.check_welch_p(solutions.welch_p, DATA) and reading.check_iqm(solutions.iqm, DATA)
     assert capsys.readouterr().out.count("the REFERENCE solution") == 2
 
     def stub(*args):
         raise NotImplementedError
 
-    assert exercises.check_welch_p(stub, DATA) is False and exercises.check_iqm(stub, DATA) is False
+    assert reading.check_welch_p(stub, DATA) is False and reading.check_iqm(stub, DATA) is False
     assert capsys.readouterr().out.count("not written yet") == 2
-    fails(lambda f: exercises.check_welch_p(f, DATA), lambda a, b: stats.ttest_ind(a, b).pvalue,
+    fails(lambda f: reading.check_welch_p(f, DATA), lambda a, b: stats.ttest_ind(a, b).pvalue,
           "wrong value for Go-Explore (live) against MADDPG", "Student's test with pooled variances")
-    fails(lambda f: exercises.check_iqm(f, DATA), lambda v: float(np.mean(v)), "the mean of all the values")
-    fails(lambda f: exercises.check_iqm(f, DATA), lambda v: float(np.asarray(v)[len(v) // 4: len(v) - len(v) // 4].mean()),
+    fails(lambda f: reading.check_iqm(f, DATA), lambda v: float(np.mean(v)), "the mean of all the values")
+    fails(lambda f: reading.check_iqm(f, DATA), lambda v: float(np.asarray(v)[len(v) // 4: len(v) - len(v) // 4].mean()),
           "of the *sorted* values")
 
     def library(v):
@@ -353,5 +353,5 @@ def test_the_notebook_07_checks_accept_the_references_and_name_the_usual_mistake
 
         return iqm(v)
 
-    fails(lambda f: exercises.check_iqm(f, DATA), library, "it calls igx_lite.experiments.statistics.iqm")
-    assert exercises.check_welch_p(lambda a, b: float(stats.ttest_ind(a, b, equal_var=False).pvalue), DATA)
+    fails(lambda f: reading.check_iqm(f, DATA), library, "it calls igx_lite.experiments.statistics.iqm")
+    assert reading.check_welch_p(lambda a, b: float(stats.ttest_ind(a, b, equal_var=False).pvalue), DATA)

@@ -156,19 +156,22 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
 
     out = Path(out)
     specs = exp4_specs(out, seeds, smoke)
-    workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
-    left = estimate_seconds(specs, workers)
-    todo = sum(not (s.out / SUMMARY).exists() for s in specs)
-    print(f"experiment 4: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds), {todo} to train: "
-          f"about {left / 60:.0f} minutes on {workers} worker{'s' * (workers != 1)}"
-          + ("" if not todo else "; stop at will, it resumes run by run"))
     return run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress)
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
              workers: int, executor=None, progress: bool = True, **extra) -> dict:
-    """Train the runs of an experiment of arms (4 and 5) that ``folder`` lacks, holding its lock, then write its
-    measures, analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last."""
+    """Train the runs of an experiment of arms (4 and 5) that ``folder`` lacks, holding its lock, on ``executor``
+    (else a local process pool of ``workers``), after saying how long that should take; then write its measures,
+    analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last. ``extra``: more
+    entries of the record (experiment 5's ``first_seed``, also named in the up-front line)."""
+    workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
+    todo, left = sum(not (s.out / SUMMARY).exists() for s in specs), estimate_seconds(specs, workers)
+    seeds_named = f", run seeds {extra['first_seed']}-{extra['first_seed'] + seeds - 1}" if "first_seed" in extra else ""
+    duration = f"{left / 60:.0f} minutes" if left < 7200 else f"{left / 3600:.1f} hours"
+    print(f"experiment {name[3:]}: {len(specs)} runs ({len(arms)} arms x {seeds} seeds{seeds_named}), {todo} to train: "
+          f"about {duration} on {workers} worker{'s' * (workers != 1)}"
+          + ("" if not todo else "; stop at will, it resumes run by run"))
     start = time.perf_counter()
     with folder_lock(folder, f"reproduce {name}"):  # one sweep writes this folder at a time
         run_all(specs, workers=workers, executor=executor, progress=progress)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from igx_lite.experiments.exp4 import Arm, arm_config, estimate_seconds, run_arms
+from igx_lite.experiments.exp4 import Arm, arm_config, run_arms
 from igx_lite.lab.run_folder import SUMMARY
 from igx_lite.lab.sweep import RunSpec
 
@@ -80,11 +80,6 @@ def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     ``workers``), then write its results (results.json/.md)."""
     out = Path(out)
     specs = exp5_specs(out, seeds, smoke)
-    workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
-    todo = sum(not (s.out / SUMMARY).exists() for s in specs)
-    print(f"experiment 5: {len(specs)} runs ({len(ARMS)} arms x {seeds} seeds, run seeds {FIRST_SEED}-"
-          f"{FIRST_SEED + seeds - 1}), {todo} to train: about {estimate_seconds(specs, workers) / 3600:.1f} hours on "
-          f"{workers} worker{'s' * (workers != 1)}" + ("" if not todo else "; stop at will, it resumes run by run"))
     return run_arms("exp5", specs, ARMS, PRIMARY, SECONDARY, out / "exp5", seeds, smoke, workers, executor, progress,
                     first_seed=FIRST_SEED)
 

@@ -8,7 +8,8 @@
 - ``memory``: what a run asks of the machine, checked before a run folder builds its trainer
 - ``recheck``: retrain finished runs from their summaries and compare
 - ``bench``, ``floor``: benchmarks
-- ``cli``: the command line (``python -m igx_lite``)
+- ``cli``: the command line (``python -m igx_lite``): its parser and commands; ``options``: its options, made
+  from the config dataclasses, and argument types
 
 May import: the method (the modules at the top of ``igx_lite``) and the lab itself. Only ``cli``, where a
 user reaches every room, imports the other rooms, inside its commands.
