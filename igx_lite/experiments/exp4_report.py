@@ -13,17 +13,23 @@ from igx_lite.viz.palette import method_color
 
 
 def exp4_status(data: str | Path) -> tuple[dict, dict | None, bool]:
-    """Finished runs per arm, the sweep's results.json (None before the sweep's end), and whether the
-    experiment is complete: every arm at all its seeds. Outcomes are shown only when it is."""
+    """Experiment 4's :func:`arms_status`."""
     from igx_lite.experiments.exp4 import ARMS, SEEDS
 
-    folder = Path(data) / "exp4"
-    done = {arm.label: sum((folder / arm.folder / f"seed_{s}" / "summary.json").exists() for s in range(SEEDS))
-            for arm in ARMS}
-    record = read_json(folder / "results.json", dict, "delete it and run `python -m igx_lite reproduce exp4`") \
+    return arms_status(data, "exp4", ARMS, range(SEEDS))
+
+
+def arms_status(data: str | Path, name: str, arms, seeds: range) -> tuple[dict, dict | None, bool]:
+    """Finished runs per arm of experiment ``name`` (run seeds ``seeds``), the sweep's results.json (None before
+    the sweep's end), and whether the experiment is complete: every arm at all its seeds. Outcomes are shown
+    only when it is."""
+    folder = Path(data) / name
+    done = {arm.label: sum((folder / arm.folder / f"seed_{s}" / "summary.json").exists() for s in seeds)
+            for arm in arms}
+    record = read_json(folder / "results.json", dict, f"delete it and run `python -m igx_lite reproduce {name}`") \
         if (folder / "results.json").exists() else None
-    complete = (record is not None and not record["smoke"] and record["seeds"] == SEEDS
-                and all(v == SEEDS for v in done.values()))
+    complete = (record is not None and not record["smoke"] and record["seeds"] == len(seeds)
+                and all(v == len(seeds) for v in done.values()))
     return done, record, complete
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from igx_lite.experiments.exp4 import Arm, arm_config, run_arms
-from igx_lite.lab.run_folder import SUMMARY
+from igx_lite.experiments.exp4_report import arms_status
 from igx_lite.lab.sweep import RunSpec
 
 FIRST_SEED = 100
@@ -67,11 +67,9 @@ def exp5_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSp
     return specs
 
 
-def finished(out: str | Path, seeds: int = SEEDS) -> dict[str, int]:
+def finished(out: str | Path) -> dict[str, int]:
     """How many runs of each arm have finished (what notebook 08 shows until the sweep is complete)."""
-    specs = exp5_specs(Path(out), seeds)
-    return {arm.label: sum((s.out / SUMMARY).exists() for s in specs if s.out.parent.name == arm.folder)
-            for arm in ARMS}
+    return status(out)[0]
 
 
 def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
@@ -92,16 +90,8 @@ VERDICTS = {"HELPS": "returning to the archive helps", "HURTS": "returning to th
 
 
 def status(data: str | Path) -> tuple[dict, dict | None, bool]:
-    """Finished runs per arm, the sweep's results.json (None before the sweep's end), and whether the
-    experiment is complete: every arm at all its seeds. Outcomes are shown only when it is."""
-    from igx_lite.lab.files import read_json
-
-    done = finished(data)
-    path = Path(data) / "exp5" / "results.json"
-    record = read_json(path, dict, "delete it and run `python -m igx_lite reproduce exp5`") if path.exists() else None
-    complete = (record is not None and not record["smoke"] and record["seeds"] == SEEDS
-                and all(n == SEEDS for n in done.values()))
-    return done, record, complete
+    """Experiment 5's :func:`igx_lite.experiments.exp4_report.arms_status`."""
+    return arms_status(data, "exp5", ARMS, range(FIRST_SEED, FIRST_SEED + SEEDS))
 
 
 def verdict(record: dict) -> str:
