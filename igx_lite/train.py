@@ -25,6 +25,7 @@ from typing import Callable
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -47,6 +48,9 @@ class Trainer:
 
     def __init__(self, config: TrainConfig) -> None:
         torch.set_num_threads(config.threads)
+        # numpy's BLAS too (the frozen prey's policy, the evader): its own threads, one per core by default,
+        # fight the other runs of a sweep for the cores (a frozen prey's batch took 8 ms instead of 0.6).
+        threadpool_limits(config.threads, user_api="blas")
         self.config = config
         self.game = TagGame(config.game)
         self.eval_game = TagGame(config.game)  # evaluation never disturbs the training game
@@ -152,6 +156,14 @@ class Trainer:
             if keep:
                 returns.append(total)
                 snapshots.append(self.game.snapshot())
+        return self.end_episode(seed, start, total, positions, actions, step_rewards, returns, snapshots,
+                                end=self.game.snapshot())
+
+    def end_episode(self, seed, start, total, positions, actions, step_rewards, returns, snapshots, end=None):
+        """What follows an episode's steps: coverage, the archives, the exploration phase (``end``: the state
+        the episode ended in, where a continuation starts). Also :mod:`igx_lite.lab.batched`'s, after its
+        lockstep episodes."""
+        keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
         positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
         self.coverage.add_episode(positions, self.episode)
         if self.explorer is not None and self.explorer.keeps_archive:  # the reset state, where its archive starts
@@ -161,8 +173,9 @@ class Trainer:
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
-            end = None if self.explorer.keeps_archive else self.game.snapshot()  # a continuation starts here
-            phase = self.explorer.explore(self.buffer, self.episode, self.learner, end=end)
+            # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
+            phase = self.explorer.explore(self.buffer, self.episode, self.learner,
+                                          end=None if self.explorer.keeps_archive else end)
             self.explore_steps += phase["steps"]
             if phase["steps"]:
                 self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])
@@ -184,9 +197,11 @@ class Trainer:
         return np.array(returns)
 
     # -- bookkeeping ------------------------------------------------------------
-    def evaluation_row(self) -> dict:
+    def evaluation_row(self, evals: np.ndarray | None = None) -> dict:
+        """The metrics row of an evaluation; ``evals``: its (eval_episodes, A) returns, when played elsewhere."""
         names, P = self.game.agent_names, self.game.n_predators
-        evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + self.config.eval_episodes))
+        if evals is None:
+            evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + self.config.eval_episodes))
         train = np.mean(self._returns, axis=0)
         row = {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates}
         row.update({f"eval_return_{n}": float(v) for n, v in zip(names, evals.mean(axis=0))})
@@ -313,18 +328,21 @@ class Trainer:
             "steps/s": f"{steps_per_s:,.0f}",
         }
 
-    def test(self, view_radius: float | str | None = "config", actions: str = "config") -> dict:
+    def test(self, view_radius: float | str | None = "config", actions: str = "config",
+             returns: np.ndarray | None = None) -> dict:
         """Episodes on held-out seeds: mean return per agent and per role. The setting defaults to the
-        config's (``test_view_radius``: "train", a number or None; ``test_actions``: "greedy" or "sampled")."""
+        config's (``test_view_radius``: "train", a number or None; ``test_actions``: "greedy" or "sampled").
+        ``returns``: the episodes' (test_episodes, A) returns, when played elsewhere."""
         view_radius = self.config.test_view_radius if view_radius == "config" else view_radius
         actions = self.config.test_actions if actions == "config" else actions
         if actions not in TEST_ACTIONS:
             raise ConfigError(f"actions = {actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         names, P = self.game.agent_names, self.game.n_predators
-        game = (self.eval_game if view_radius == "train"
-                else TagGame(replace(self.config.game, view_radius=view_radius)))
-        rng = np.random.default_rng([self.config.seed, 4]) if actions == "sampled" else None
-        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes), game, rng)
+        if returns is None:
+            game = (self.eval_game if view_radius == "train"
+                    else TagGame(replace(self.config.game, view_radius=view_radius)))
+            rng = np.random.default_rng([self.config.seed, 4]) if actions == "sampled" else None
+            returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes), game, rng)
         means = returns.mean(axis=0)
         return {
             "episodes": self.config.test_episodes,

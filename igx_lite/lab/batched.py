@@ -1,0 +1,283 @@
+"""Seed-batched training: S runs of one configuration (seeds apart) trained in lockstep, in one process.
+
+The readable reference is :class:`igx_lite.train.Trainer` (notebook 01). A :class:`BatchTrainer` holds S of
+them, one per seed, and keeps everything that makes a run its own where the reference keeps it: its replay
+buffer, its generators (actions, batches, exploration, the networks' Gumbel noise), its archive, counters,
+metrics and optimisers. What costs the same for every seed runs once, for all of them:
+
+- the S training games step as one :class:`~igx_lite.lab.batched_game.BatchedTagGame`; evaluations and greedy
+  tests play S x episodes games side by side;
+- the S seeds' actors, critics and curiosity modules are stacks of S x A networks
+  (:mod:`igx_lite.lab.batched_learners`): one forward and one backward pass updates every seed;
+- the fixed prey (the evader, a frozen prey) acts for every game at once.
+
+What differs from seed to seed stays per seed, by the reference's own code: the episode's end (coverage,
+archives, the exploration phase, played by each seed's explorer in its own game with its own policy), and
+an update that falls due for some seeds only (they reach the warm-up apart when exploration phases differ
+in length).
+
+Each seed's results equal a single run's bit for bit: metrics (but wall time), test, exploration summary,
+step counts, weights (``tests/test_batched.py``; on committed runs, ``python -m igx_lite recheck --batch-seeds``).
+"""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from igx_lite.env import ConfigError
+from igx_lite.evader import FrozenPolicy, evader_actions
+from igx_lite.lab.batched_game import BatchedTagGame
+from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
+from igx_lite.train import Trainer
+from igx_lite.train_config import EVAL_SEED, TEST_SEED, TrainConfig
+
+
+def detached(state):
+    """A state_dict with every tensor cloned: a seed's parameters are views of the stack, and torch.save of
+    a view writes the whole stack."""
+    if isinstance(state, torch.Tensor):
+        return state.clone()
+    if isinstance(state, dict):
+        return {k: detached(v) for k, v in state.items()}
+    if isinstance(state, list):
+        return [detached(v) for v in state]
+    return state
+
+
+def check_batch(configs: list[TrainConfig]) -> None:
+    """A batch is one configuration at several seeds, each seed once."""
+    if not configs:
+        raise ConfigError("a batch needs at least one run")
+    first = {**configs[0].to_dict(), "seed": None}
+    for config in configs[1:]:
+        if {**config.to_dict(), "seed": None} != first:
+            raise ConfigError(f"seeds {configs[0].seed} and {config.seed} have different configurations; "
+                              "a batch trains one configuration at several seeds")
+    seeds = [c.seed for c in configs]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"a batch holds each seed once; got seeds {seeds}")
+
+
+def fixed_actions(rule, obs: np.ndarray) -> np.ndarray:
+    """A fixed agent's actions (N,) for observations (N, D), each as the reference computes it for one row."""
+    if isinstance(rule, FrozenPolicy):  # (N, 1, D) @ (D, h): one one-row product per game, as the reference's
+        x = np.asarray(obs, dtype=np.float64)[:, None, :]
+        for k, (w, b) in enumerate(rule.layers):
+            x = x @ w + b.reshape(1, -1)
+            if k < len(rule.layers) - 1:
+                x = np.maximum(x, 0.0)
+        return x[:, 0].argmax(axis=1)
+    if isinstance(rule, partial) and rule.func is evader_actions:  # row by row already
+        return rule(obs)
+    return np.array([rule(obs[k:k + 1])[0] for k in range(len(obs))])
+
+
+def shared_rule(rules: list) -> list:
+    """``[rule]`` when every seed's fixed agent plays the same rule (an evader with the same settings, a frozen
+    policy with the same weights), else the seeds' rules, one each."""
+    first = rules[0]
+    if isinstance(first, FrozenPolicy) and all(
+            isinstance(r, FrozenPolicy) and len(r.layers) == len(first.layers)
+            and all(np.array_equal(w, w0) and np.array_equal(b, b0) for (w, b), (w0, b0) in zip(r.layers, first.layers))
+            for r in rules):
+        return [first]
+    if isinstance(first, partial) and all(isinstance(r, partial) and r.func is first.func and r.args == first.args
+                                          and r.keywords == first.keywords for r in rules):
+        return [first]
+    return rules
+
+
+class BatchTrainer:
+    """S reference trainers (one configuration, S seeds) trained in lockstep."""
+
+    def __init__(self, trainers: list[Trainer]) -> None:
+        check_batch([t.config for t in trainers])
+        self.trainers, self.config = trainers, trainers[0].config
+        counters = {(t.episode, t.env_steps) for t in trainers}
+        if len(counters) != 1:
+            raise ConfigError(f"a batch trains in lockstep; its runs are at different episodes ({sorted(counters)})")
+        self.n_seeds = S = len(trainers)
+        self.learner = BatchedMADDPG([t.learner for t in trainers])
+        self.curiosity = BatchedICM([t.curiosity for t in trainers]) if trainers[0].curiosity is not None else None
+        self.game = BatchedTagGame(self.config.game, S)
+        self._fixed = {i: shared_rule([f[i] for f in self.learner.fixed]) for i in self.learner.fixed[0]}
+        self._play_games: dict = {}  # (game config, games) -> BatchedTagGame, for evaluations and tests
+
+    @classmethod
+    def start(cls, configs: list[TrainConfig]) -> BatchTrainer:
+        return cls([Trainer(c) for c in configs])
+
+    @property
+    def episode(self) -> int:
+        return self.trainers[0].episode
+
+    # -- acting --------------------------------------------------------------------
+    def act(self, obs: np.ndarray, rngs) -> np.ndarray:
+        """Joint actions (S, A) of every seed's policy (sampled with its own rng), fixed agents by their rule."""
+        learner = self.learner
+        logits = learner.logits(obs)
+        actions = np.empty(logits.shape[:2], dtype=np.int64)
+        for s, rng in enumerate(rngs):
+            row = logits[s] - np.log(rng.exponential(size=logits[s].shape))
+            actions[s] = row.argmax(axis=1)
+        self._fix(obs[:, None], actions[:, None])
+        return actions
+
+    def _fix(self, obs: np.ndarray, actions: np.ndarray) -> None:
+        """Overwrite the fixed agents' actions in (S, G, A) ``actions`` from observations (S, G, A, D)."""
+        S, G = actions.shape[:2]
+        for i, rules in self._fixed.items():
+            if len(rules) == 1:  # one rule for every seed (the same evader, the same frozen model): every game at once
+                actions[:, :, i] = fixed_actions(rules[0], obs[:, :, i].reshape(S * G, -1)).reshape(S, G)
+            else:
+                for s, rule in enumerate(rules):
+                    actions[s, :, i] = fixed_actions(rule, obs[s, :, i])
+
+    def play_greedy(self, seeds, game_config=None) -> np.ndarray:
+        """(S, len(seeds), A) returns of every seed's greedy policy on the same episode seeds, all games at once
+        (``Trainer.play_greedy`` for each seed)."""
+        config = game_config or self.config.game
+        S, G = self.n_seeds, len(seeds)
+        key = (config, G)
+        if key not in self._play_games:
+            self._play_games = {key: BatchedTagGame(config, S * G)}  # keep one: tests play 100 games per seed
+        game = self._play_games[key]
+        obs = game.reset([int(x) for x in seeds] * S)
+        total, done = np.zeros((S * G, game.n_agents)), False
+        views = self.learner.actors
+        while not done:
+            logits = numpy_forward_games(views, obs.reshape(S, G, game.n_agents, -1))
+            actions = logits.argmax(axis=-1)
+            self._fix(obs.reshape(S, G, game.n_agents, -1), actions)
+            obs, rewards, done = game.step(actions.reshape(S * G, -1))
+            total += rewards
+        return total.reshape(S, G, -1)
+
+    # -- learning --------------------------------------------------------------------
+    def learn_if_due(self) -> None:
+        cfg = self.config.maddpg
+        trainers = self.trainers
+        ready = [len(t.buffer) >= cfg.warmup for t in trainers]
+        if not any(ready):
+            return
+        if not all(ready):  # seeds that reached the warm-up apart: each learns alone, by its reference
+            for t, r in zip(trainers, ready):
+                if r:
+                    t.learn_if_due()
+            return
+        env_steps = trainers[0].env_steps
+        if env_steps % cfg.update_every == 0:
+            batches = [t.buffer.sample(cfg.batch_size, t.sample_rng) for t in trainers]
+            obs, actions, rewards, next_obs = (torch.stack(x) for x in zip(*batches))
+            extra = [{} for _ in trainers]
+            if self.curiosity is not None:
+                intrinsic, stats = self.curiosity.step(obs, actions, next_obs)
+                for s, (r, e) in enumerate(zip(intrinsic, extra)):
+                    e.update({k: v[s] for k, v in stats.items()})
+                    e["intrinsic_reward"] = r.mean(dim=0).numpy()
+                    e["extrinsic_magnitude"] = batches[s][2].abs().mean(dim=0).numpy()
+                rewards = torch.stack([b[2] + r for b, r in zip(batches, intrinsic)])
+            stats = self.learner.update(obs, actions, rewards, next_obs)
+            for s, (t, e) in enumerate(zip(trainers, extra)):
+                e.update({k: v[s] for k, v in stats.items()})
+                t.check_finite(e)
+                t._losses.append(e)
+                t.updates += 1
+        if env_steps % cfg.target_update_every == 0:
+            self.learner.update_targets()
+
+    # -- one episode -----------------------------------------------------------------------
+    def run_episode(self) -> np.ndarray:
+        """One training episode of every seed, in lockstep, then each seed's end of episode; (S, A) returns."""
+        trainers, game, A = self.trainers, self.game, self.game.n_agents
+        first = trainers[0]
+        seeds = [t.config.seed * 1_000_000 + t.episode for t in trainers]
+        obs = game.reset(seeds)
+        total, done = np.zeros((self.n_seeds, A)), False
+        keep = first.explorer is not None and first.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
+        starts = [t.env_steps + t.explore_steps for t in trainers]
+        positions, returns, snapshots, actions, step_rewards = [game.pos.copy()], [total], [[None] * self.n_seeds], [], []
+        rngs = [t.act_rng for t in trainers]
+        while not done:
+            a = self.act(obs, rngs)
+            next_obs, rewards, done = game.step(a)
+            for s, t in enumerate(trainers):
+                t.buffer.add(obs[s], a[s], rewards[s], next_obs[s])
+                t.exploration.add("episode", game.pos[s, :A], rewards[s])
+                t.env_steps += 1
+            self.learn_if_due()
+            obs, total = next_obs, total + rewards
+            positions.append(game.pos.copy())
+            actions.append(a)
+            step_rewards.append(rewards)
+            if keep:
+                returns.append(total)
+                snapshots.append([game.snapshot(s) for s in range(self.n_seeds)])
+        out = []
+        for s, t in enumerate(trainers):
+            out.append(t.end_episode(seeds[s], starts[s], total[s], [p[s] for p in positions], [x[s] for x in actions],
+                                     [r[s] for r in step_rewards], [r[s] for r in returns], [x[s] for x in snapshots],
+                                     end=game.snapshot(s)))
+        return np.array(out)
+
+    # -- the loop, as Trainer.train -------------------------------------------------------------
+    def train(self, on_checkpoint=None, progress: bool = True) -> None:
+        """Train every seed to ``config.episodes``; ``on_checkpoint(trainer)`` for each seed's trainer every
+        ``checkpoint_every`` episodes and at the end. Wall time is shared: each seed is charged 1/S of it."""
+        cfg, S = self.config, self.n_seeds
+        seeds = ",".join(str(t.config.seed) for t in self.trainers)
+        bar = tqdm(total=cfg.episodes, initial=self.episode, desc=f"{cfg.method} seeds {seeds}", unit="ep",
+                   disable=not progress, dynamic_ncols=True)
+        with bar:
+            while self.episode < cfg.episodes:
+                start = time.perf_counter()
+                returns = self.run_episode()
+                for t, r in zip(self.trainers, returns):
+                    t._returns.append(r)
+                    t.episode += 1
+                episode = self.episode
+                if episode % cfg.eval_every == 0 or episode == cfg.episodes:
+                    evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + cfg.eval_episodes))
+                    for t, e in zip(self.trainers, evals):
+                        t.metrics.append(t.evaluation_row(e))
+                seconds = (time.perf_counter() - start) / S
+                for t in self.trainers:
+                    t.train_seconds += seconds
+                    if t.metrics and t.metrics[-1]["episode"] == episode:
+                        t.metrics[-1]["seconds"] = round(t.train_seconds, 3)
+                if on_checkpoint and (episode % cfg.checkpoint_every == 0 or episode == cfg.episodes):
+                    for t in self.trainers:
+                        t.check_parameters()
+                        on_checkpoint(t)
+                bar.update(1)
+
+    def test(self) -> list[dict]:
+        """Every seed's ``Trainer.test()`` in its config's setting; greedy tests play all games at once."""
+        cfg = self.config
+        if cfg.test_actions != "greedy":  # sampled tests draw from one generator episode after episode
+            return [t.test() for t in self.trainers]
+        from dataclasses import replace
+
+        game = cfg.game if cfg.test_view_radius == "train" else replace(cfg.game, view_radius=cfg.test_view_radius)
+        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + cfg.test_episodes), game)
+        return [t.test(returns=r) for t, r in zip(self.trainers, returns)]
+
+
+def numpy_forward_games(stack, obs: np.ndarray) -> np.ndarray:
+    """Every seed's actors on G games at once: obs (S, G, A, D) -> logits (S, G, A, n), each one-row product
+    the same as ``StackedMLP.numpy_forward``'s (numpy broadcasts the weights over the games)."""
+    if not hasattr(stack, "_views"):
+        stack._views = [(w.detach().numpy(), b.detach().numpy()[:, 0]) for w, b in stack.layers]
+    S, G, A, _ = obs.shape
+    x = obs
+    for k, (w, b) in enumerate(stack._views):
+        w = w.reshape(S, 1, A, *w.shape[1:])
+        x = np.matmul(x[..., None, :], w)[..., 0, :] + b.reshape(S, 1, A, -1)
+        if k < len(stack._views) - 1:
+            x = np.maximum(x, 0.0)
+    return x

@@ -1,0 +1,121 @@
+"""The seed-batched engine (igx_lite.lab.batched) against the reference trainer: each seed's results, bit for bit."""
+
+import numpy as np
+import pytest
+import torch
+from conftest import small_run
+
+from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.experiments.paper import LIVE_GOEXPLORE, LIVE_ICM
+from igx_lite.goexplore import GoExploreConfig
+from igx_lite.icm import ICMConfig
+from igx_lite.lab.batched import BatchTrainer, check_batch
+from igx_lite.lab.batched_game import BatchedTagGame
+from igx_lite.train import Trainer
+
+PREY_MODEL = "data/default/long_maddpg/seed_0/model.pt"
+SEEDS = (4, 7, 9)
+
+
+def assert_same_state(a, b, where=""):
+    """Two state_dicts (nested dicts, lists, tensors, arrays, numbers) are equal, bit for bit."""
+    if isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), f"{where} differs: largest difference {(a.double() - b.double()).abs().max().item():g}"
+    elif isinstance(a, np.ndarray):
+        assert np.array_equal(a, b), f"{where} differs"
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), f"{where}: keys {sorted(a)} != {sorted(b)}"
+        for k in a:
+            assert_same_state(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), f"{where}: lengths {len(a)} != {len(b)}"
+        for k, (x, y) in enumerate(zip(a, b)):
+            assert_same_state(x, y, f"{where}[{k}]")
+    elif isinstance(a, float) and np.isnan(a):
+        assert isinstance(b, float) and np.isnan(b), f"{where}: {a} != {b}"
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+def without_seconds(rows):
+    return [{k: v for k, v in row.items() if k != "seconds"} for row in rows]
+
+
+def check_equal(config, seeds=SEEDS):
+    configs = [config.with_(seed=s) for s in seeds]
+    references = []
+    for c in configs:
+        t = Trainer(c)
+        t.train(progress=False)
+        references.append(t)
+    batch = BatchTrainer.start(configs)
+    batch.train(progress=False)
+    tests = batch.test()
+    for ref, got, test in zip(references, batch.trainers, tests):
+        where = f"seed {ref.config.seed}"
+        assert (got.episode, got.env_steps, got.explore_steps, got.updates) == \
+            (ref.episode, ref.env_steps, ref.explore_steps, ref.updates), where
+        assert_same_state(without_seconds(ref.metrics), without_seconds(got.metrics), f"{where} metrics")
+        assert_same_state(ref.test(), test, f"{where} test")
+        state_ref, state = ref.state_dict(), got.state_dict()
+        for part in ("counters", "metrics"):
+            state_ref.pop(part), state.pop(part)
+        assert_same_state(state_ref, state, f"{where} state")
+    return references, batch
+
+
+@pytest.mark.parametrize("method", ["maddpg", "icm", "ge", "igx"])
+def test_every_method_equals_single_runs(method):
+    config = small_run(method, goexplore=GoExploreConfig(explore_steps=10))
+    references, _ = check_equal(config)
+    assert all(t.updates > 0 for t in references), "the runs must learn for the comparison to mean anything"
+
+
+def test_live_settings_and_seeds_that_reach_the_warm_up_apart():
+    """Live exploration (phases that end when their driver leaves the arena, the policies acting in them,
+    normalised curiosity): the seeds' buffers fill apart, so some seeds learn before others."""
+    config = small_run("igx", icm=ICMConfig(**LIVE_ICM), goexplore=GoExploreConfig(explore_steps=10, **LIVE_GOEXPLORE),
+                       maddpg={"warmup": 70})
+    references, _ = check_equal(config)
+    assert len({t.explore_steps for t in references}) > 1, "the seeds' phases must differ in length here"
+
+
+def test_continuation_and_predator_drivers():
+    config = small_run("ge", goexplore=GoExploreConfig(explore_steps=10, start="episode_end", **LIVE_GOEXPLORE))
+    check_equal(config)
+    check_equal(small_run("ge", goexplore=GoExploreConfig(explore_steps=10, driver="predators", **LIVE_GOEXPLORE)))
+
+
+@pytest.mark.parametrize("prey", ["evader", "frozen"])
+def test_fixed_prey(prey):
+    config = small_run("maddpg", prey=prey, prey_model=PREY_MODEL if prey == "frozen" else None,
+                       test_view_radius=None).with_(game=GameConfig(max_steps=100))
+    check_equal(config, seeds=(0, 1))
+
+
+def test_per_step_regime_and_one_seed():
+    check_equal(small_run("icm", maddpg={"update_every": 1}), seeds=(5,))
+
+
+def test_batched_game_equals_reference_games():
+    config = GameConfig(n_predators=2, n_prey=2, n_landmarks=1, max_steps=200)  # long: prey cross the border
+    games, batch = [TagGame(config) for _ in range(5)], BatchedTagGame(config, 5)
+    seeds = [11, 12, 13, 14, 15]
+    assert np.array_equal(batch.reset(seeds), np.stack([g.reset(seed=s) for g, s in zip(games, seeds)]))
+    rng = np.random.default_rng(0)
+    done, beyond = False, 0
+    while not done:
+        a = np.full((5, 4), rng.integers(0, 5))  # the same move for a while: agents travel far
+        steps = [g.step(a[k]) for k, g in enumerate(games)]
+        obs, rewards, done = batch.step(a)
+        assert np.array_equal(obs, np.stack([s[0] for s in steps]))
+        assert np.array_equal(rewards, np.stack([s[1] for s in steps]))
+        beyond += int((np.abs(batch.pos[:, 2:4]) >= 1).any())
+    assert beyond > 0, "some prey must leave the arena, where the penalty's exp applies"
+
+
+def test_a_batch_is_one_configuration():
+    with pytest.raises(ConfigError, match="different configurations"):
+        check_batch([small_run("maddpg", seed=0), small_run("icm", seed=1)])
+    with pytest.raises(ConfigError, match="each seed once"):
+        check_batch([small_run("maddpg", seed=0), small_run("maddpg", seed=0)])
