@@ -150,17 +150,18 @@ def run_measures(folder: Path) -> dict:
 
 
 def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
-                   progress: bool = True, executor=None) -> dict:
+                   progress: bool = True, executor=None, batch_seeds: int | None = 1) -> dict:
     """Run every run of experiment 4 that ``out/exp4`` lacks (on ``executor``, else a local process pool of
     ``workers``), then write its results (results.json/.md)."""
 
     out = Path(out)
     specs = exp4_specs(out, seeds, smoke)
-    return run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress)
+    return run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress,
+                    batch_seeds=batch_seeds)
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
-             workers: int, executor=None, progress: bool = True, **extra) -> dict:
+             workers: int, executor=None, progress: bool = True, batch_seeds: int | None = 1, **extra) -> dict:
     """Train the runs of an experiment of arms (4 and 5) that ``folder`` lacks, holding its lock, on ``executor``
     (else a local process pool of ``workers``), after saying how long that should take; then write its measures,
     analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last. ``extra``: more
@@ -174,7 +175,7 @@ def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: 
           + ("" if not todo else "; stop at will, it resumes run by run"))
     start = time.perf_counter()
     with folder_lock(folder, f"reproduce {name}"):  # one sweep writes this folder at a time
-        run_all(specs, workers=workers, executor=executor, progress=progress)
+        run_all(specs, workers=workers, executor=executor, progress=progress, batch_seeds=batch_seeds)
         measures = {arm.label: [run_measures(s.out) for s in specs if s.out.parent.name == arm.folder] for arm in arms}
         record = {"experiment": name, "seeds": seeds, **extra, "smoke": smoke, "episodes": specs[0].config.episodes,
                   "arms": {arm.label: arm.folder for arm in arms}, "measures": measures,

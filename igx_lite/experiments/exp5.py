@@ -73,13 +73,13 @@ def finished(out: str | Path) -> dict[str, int]:
 
 
 def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 2, smoke: bool = False,
-                   progress: bool = True, executor=None) -> dict:
+                   progress: bool = True, executor=None, batch_seeds: int | None = 1) -> dict:
     """Run every run of experiment 5 that ``out/exp5`` lacks (on ``executor``, else a local process pool of
     ``workers``), then write its results (results.json/.md)."""
     out = Path(out)
     specs = exp5_specs(out, seeds, smoke)
     return run_arms("exp5", specs, ARMS, PRIMARY, SECONDARY, out / "exp5", seeds, smoke, workers, executor, progress,
-                    first_seed=FIRST_SEED)
+                    batch_seeds=batch_seeds, first_seed=FIRST_SEED)
 
 
 DESIGN_COMMIT = "3a0fc34"

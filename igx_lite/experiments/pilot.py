@@ -59,11 +59,11 @@ def choose_eta(ratios: dict[float, list[float]], band=LIVE_RATIO_BAND) -> float 
 
 
 def reproduce_pilot(out: str | Path = "data", workers: int = 2, smoke: bool = False, progress: bool = True,
-                    executor=None) -> dict:
+                    executor=None, batch_seeds: int | None = 1) -> dict:
     """Train the pilot runs (finished ones are skipped), choose eta, write ``out/live_pilot/pilot.json``."""
     folder = Path(out) / "live_pilot"
     specs = pilot_specs(folder, smoke)
-    summaries = run_all(specs, workers=workers, executor=executor, progress=progress)
+    summaries = run_all(specs, workers=workers, executor=executor, progress=progress, batch_seeds=batch_seeds)
     ratios: dict[float, list] = {}
     for spec, s in zip(specs, summaries):
         ratios.setdefault(spec.config.icm.eta, []).append(predator_ratio(s))

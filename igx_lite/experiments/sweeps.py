@@ -98,9 +98,10 @@ def read_results(folder: Path, seeds: int, smoke: bool) -> dict:
 
 
 def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default", out: str | Path = "data",
-              workers: int = 2, smoke: bool = False, progress: bool = True, record: bool = True, executor=None) -> dict:
+              workers: int = 2, smoke: bool = False, progress: bool = True, record: bool = True, executor=None,
+              batch_seeds: int | None = 1) -> dict:
     """Run every run the named experiments need (skipping finished ones; on ``executor``, else a local
-    process pool of ``workers``), then write the results."""
+    process pool of ``workers``; ``batch_seeds``: as :func:`~igx_lite.lab.sweep.run_all`), then write the results."""
     out = Path(out)
     folder = out / preset
     plan(names, seeds, preset, out, smoke)
@@ -110,7 +111,7 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
             if (folder / sub).is_dir():
                 remove_temporaries(folder / sub)
         specs = plan(names, seeds, preset, out, smoke)  # again, under the lock
-        summaries = run_all(specs, workers=workers, executor=executor, progress=progress)
+        summaries = run_all(specs, workers=workers, executor=executor, progress=progress, batch_seeds=batch_seeds)
         for spec in tqdm(specs, desc="test settings", unit="run", disable=not progress):
             evaluate_settings(spec.out, spec.command)  # each finished run under every TEST_SETTINGS setting, once
         groups = group_results(specs, summaries)

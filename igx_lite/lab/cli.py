@@ -16,7 +16,7 @@ from igx_lite.env import ConfigError, GameConfig
 from igx_lite.experiments.paper import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
-from igx_lite.lab.options import (INT64_MAX, add_config_options, add_executor_options, baseline_episodes_arg,
+from igx_lite.lab.options import (INT64_MAX, add_batch_option, add_config_options, add_executor_options, baseline_episodes_arg,
                                   bounded_int, config_overrides, field_docs, positive_int, view_radius, workers_arg)
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.train_config import MAX_SEED, METHODS, PREY, TEST_ACTIONS, TrainConfig
@@ -114,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
     repro.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_batch_option(repro)
     add_executor_options(repro)
     repro.add_argument("--smoke", action="store_true", help="a tiny version, for tests (writes under runs/smoke)")
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
@@ -129,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     recheck.add_argument("runs", nargs="+", metavar="RUN_FOLDER", help="folders holding finished runs (summary.json)")
     recheck.add_argument("--out", default=None, help="scratch folder for the retrained runs (default: a new temporary folder)")
     recheck.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
+    add_batch_option(recheck)
     add_executor_options(recheck)
     return parser
 
@@ -137,7 +139,8 @@ def recheck_command(args: argparse.Namespace) -> int:
     from igx_lite.lab.recheck import format_recheck, recheck, reproduced
 
     with sweep_executor(args) as executor:
-        results = recheck(args.runs, scratch=args.out, workers=args.workers, executor=executor)
+        results = recheck(args.runs, scratch=args.out, workers=args.workers, executor=executor,
+                          batch_seeds=args.batch_seeds)
     print(format_recheck(results))
     return 0 if all(reproduced(r) for r in results) else 1
 
@@ -244,10 +247,10 @@ def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | N
     if "pilot" in what:
         from igx_lite.experiments.pilot import reproduce_pilot
 
-        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke, executor=executor)
+        reproduce_pilot(out=out, workers=args.workers, smoke=args.smoke, executor=executor, batch_seeds=args.batch_seeds)
     if names:
         reproduce(names, seeds=args.seeds, preset=args.preset, out=out, workers=args.workers, smoke=args.smoke,
-                  executor=executor)
+                  executor=executor, batch_seeds=args.batch_seeds)
     if "recording" in what or "all" in what:
         from igx_lite.experiments.sweeps import write_training_recording
 
@@ -256,12 +259,14 @@ def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | N
         from igx_lite.experiments.exp4 import SEEDS, reproduce_exp4
 
         seeds = 2 if args.smoke else own_seeds or SEEDS
-        reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
+        reproduce_exp4(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor,
+                       batch_seeds=args.batch_seeds)
     if "exp5" in what or "all" in what:
         from igx_lite.experiments.exp5 import SEEDS, reproduce_exp5
 
         seeds = 2 if args.smoke else own_seeds or SEEDS
-        reproduce_exp5(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor)
+        reproduce_exp5(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor,
+                       batch_seeds=args.batch_seeds)
 
 
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,

@@ -128,3 +128,27 @@ def _size(n: int) -> str:
     if n // 1024 ** k >= 1024:
         return f"10^{len(str(n)) - 1} B"
     return f"{n / 1024 ** k:.3g} {units[k]}"
+
+
+def check_batch_fits(config, seeds: int, memory: int | None = None) -> None:
+    """Refuse a batch of ``seeds`` runs of ``config`` (:mod:`igx_lite.lab.batched`) that cannot fit: each seed
+    keeps its own buffer, networks and episode records, so a batch needs about ``seeds`` runs' memory."""
+    memory = memory if memory is not None else total_memory()
+    if memory is None:
+        return
+    need = seeds * sum(run_memory(config).values())
+    if need > MEMORY_SHARE * memory:
+        raise ConfigError(f"a batch of {seeds} seeds needs about {_size(need)}, more than {MEMORY_SHARE:.0%} of this "
+                          f"machine's {_size(memory)}: use a smaller --batch-seeds")
+
+
+def batch_seeds_for(config, runs: int, workers: int, memory: int | None = None, largest: int = 30) -> int:
+    """How many seeds of ``config`` one batch trains when --batch-seeds is not given: as many as ``runs``
+    spread over ``workers`` batches need, at most ``largest``, and no more than the machine's memory holds
+    for ``workers`` batches at once."""
+    memory = memory if memory is not None else total_memory()
+    seeds = max(1, min(largest, -(-runs // max(workers, 1))))
+    if memory is not None:
+        per_run = sum(run_memory(config).values())
+        seeds = max(1, min(seeds, int(MEMORY_SHARE * memory / max(workers, 1) // per_run)))
+    return seeds

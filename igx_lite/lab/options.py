@@ -119,6 +119,29 @@ def baseline_episodes_arg():
     return bounded_int(1, int(MEMORY_SHARE * memory) // BASELINE_BYTES_PER_EPISODE, " (what this machine's memory holds)")
 
 
+def batch_seeds_arg(text: str) -> int | None:
+    """An argparse type for --batch-seeds: an integer 1..MAX_BATCH_SEEDS, or auto (None)."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        return bounded_int(1, MAX_BATCH_SEEDS)(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected auto or an integer in 1..{MAX_BATCH_SEEDS}, got {text!r}") from None
+
+
+MAX_BATCH_SEEDS = 1000
+"""The most seeds one batch may hold (run seeds are 0..999)."""
+
+
+def add_batch_option(parser: argparse.ArgumentParser) -> None:
+    """--batch-seeds: runs of one configuration train as seed batches (igx_lite.lab.batched)."""
+    parser.add_argument("--batch-seeds", type=batch_seeds_arg, default=None, metavar="N|auto",
+                        help="train the runs of one configuration N seeds at a time in one process (the seed-batched "
+                        "engine: each run's files are a single run's, bit for bit); 1: one run per process; auto (the "
+                        "default): as many as the runs spread over --workers need, at most 30, within memory. A Ray cluster takes one run "
+                        "per task")
+
+
 def add_executor_options(parser: argparse.ArgumentParser, prefix: str = "") -> None:
     """--executor and --address: where the runs of a sweep train (igx_lite.lab.cluster)."""
     from igx_lite.lab.cluster import EXECUTORS

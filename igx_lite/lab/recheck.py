@@ -97,9 +97,10 @@ def reproduced(result: dict) -> bool:
 
 
 def recheck(folders: list[str | Path], scratch: str | Path | None = None, workers: int = 2, executor=None,
-            progress: bool = True) -> list[dict]:
+            progress: bool = True, batch_seeds: int | None = 1) -> list[dict]:
     """Retrain every finished run in ``folders`` into ``scratch`` (a new temporary folder by default) and
-    compare each with its folder (:func:`compare_runs`)."""
+    compare each with its folder (:func:`compare_runs`); ``batch_seeds``: runs of one configuration retrain as seed
+    batches (:func:`~igx_lite.lab.sweep.run_all`), which must give each run's files exactly."""
     folders = [Path(f) for f in folders]
     for folder in folders:
         if not (folder / SUMMARY).is_file():
@@ -107,7 +108,7 @@ def recheck(folders: list[str | Path], scratch: str | Path | None = None, worker
     scratch = Path(scratch) if scratch is not None else Path(tempfile.mkdtemp(prefix="igx_recheck_"))
     specs = [RunSpec(TrainConfig.from_dict(read_summary(f)["config"]), scratch / f"{i:03d}_{f.name}",
                      command=f"python -m igx_lite recheck {f}") for i, f in enumerate(folders)]
-    run_all(specs, workers=workers, executor=executor, progress=progress)
+    run_all(specs, workers=workers, executor=executor, progress=progress, batch_seeds=batch_seeds)
     return [compare_runs(f, s.out) for f, s in zip(folders, specs)]
 
 

@@ -16,6 +16,7 @@ the folder's lock (``DIR/.lock``, :mod:`igx_lite.lab.files`): a second writer is
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -24,8 +25,9 @@ from pathlib import Path
 from igx_lite.checkpoint import (CheckpointError, FileError, atomic_write_bytes, config_differences, load_checkpoint,
                                  save_checkpoint)
 from igx_lite.diagnostics import intrinsic_ratio
+from igx_lite.lab.batched import BatchTrainer, check_batch, detached
 from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
-from igx_lite.lab.memory import check_fits
+from igx_lite.lab.memory import check_batch_fits, check_fits
 from igx_lite.lab.provenance import provenance
 from igx_lite.train import Trainer
 from igx_lite.train_config import TrainConfig
@@ -137,11 +139,19 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
         write_metrics(out / METRICS, t.metrics)
 
     trainer.train(on_checkpoint=save, progress=progress)
+    return finish_run(trainer, out, resumed_at, command)
+
+
+def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict | None = None) -> dict:
+    """Write a trained run's metrics, model.pt and summary.json (``test``: its test, when played elsewhere),
+    then remove its checkpoint; returns the summary."""
+    config, checkpoint = trainer.config, out / CHECKPOINT
     write_metrics(out / METRICS, trainer.metrics)  # also when a kill fell between checkpoint and metrics
     # The policies (and curiosity modules) alone: no critics, targets or optimiser state.
-    model = {"config": config.to_dict(), "actors": trainer.learner.actors.state_dict()}
+    # Cloned: a batched run's parameters are views of its batch's stack, and saving a view saves the stack.
+    model = {"config": config.to_dict(), "actors": detached(trainer.learner.actors.state_dict())}
     if trainer.curiosity is not None:
-        model["curiosity"] = trainer.curiosity.state_dict(optimiser=False)
+        model["curiosity"] = detached(trainer.curiosity.state_dict(optimiser=False))
     save_checkpoint(out / MODEL, model)
     summary = {
         "method": config.method,
@@ -152,7 +162,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
         "env_steps": trainer.env_steps,
         "explore_steps": trainer.explore_steps,
         "updates": trainer.updates,
-        "test": trainer.test(),
+        "test": trainer.test() if test is None else test,
         "exploration": exploration_summary(trainer),
         "resumed_at_episode": resumed_at or None,
         "config": config.to_dict(),
@@ -161,6 +171,44 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
     atomic_write_json(out / SUMMARY, summary)
     checkpoint.unlink(missing_ok=True)  # the run is finished: nothing left to resume
     return summary
+
+
+def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bool = True,
+                command: list[str] | str | None = None) -> list[dict]:
+    """Train (or resume) the runs ``configs[k]`` into ``outs[k]`` as seed batches (:mod:`igx_lite.lab.batched`),
+    holding every folder's lock; each folder ends exactly as :func:`train_run` leaves it. Runs resume from
+    their own checkpoints; runs whose checkpoints stand at different episodes (a kill between two seeds'
+    saves) train as separate batches. Returns the summaries, in order."""
+    check_batch(configs)
+    check_batch_fits(configs[0], len(configs))
+    outs = [Path(o) for o in outs]
+    for config, out in zip(configs, outs):
+        check_run_folder(config, out, resume=True if (out / CHECKPOINT).exists() or (out / SUMMARY).exists() else False)
+    with contextlib.ExitStack() as locks:
+        for out in outs:
+            locks.enter_context(folder_lock(out, "run"))
+        groups: dict[int, list[Trainer]] = {}
+        folders: dict[int, Path] = {}
+        for config, out in zip(configs, outs):
+            remove_temporaries(out)
+            if (out / SUMMARY).exists():
+                (out / CHECKPOINT).unlink(missing_ok=True)
+                continue
+            checkpoint = out / CHECKPOINT
+            trainer = Trainer.resume(config, checkpoint) if checkpoint.exists() else Trainer(config)
+            groups.setdefault(trainer.episode, []).append(trainer)
+            folders[id(trainer)] = out
+        for resumed_at, trainers in sorted(groups.items()):
+            batch = BatchTrainer(trainers)
+
+            def save(t: Trainer) -> None:
+                save_checkpoint(folders[id(t)] / CHECKPOINT, detached(t.state_dict()))
+                write_metrics(folders[id(t)] / METRICS, t.metrics)
+
+            batch.train(on_checkpoint=save, progress=progress)
+            for t, test in zip(trainers, batch.test()):
+                finish_run(t, folders[id(t)], resumed_at, command or "igx_lite.lab.run_folder.train_batch", test=test)
+    return [json.loads((out / SUMMARY).read_text()) for out in outs]
 
 
 def exploration_summary(trainer: Trainer) -> dict:

@@ -13,6 +13,7 @@ that come back into the run's folder here. Pool workers end with the process tha
 from __future__ import annotations
 
 import ctypes
+import json
 import multiprocessing
 import os
 import signal
@@ -26,7 +27,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from igx_lite.lab.files import read_json
-from igx_lite.lab.run_folder import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_run
+from igx_lite.lab.run_folder import CHECKPOINT, SUMMARY, check_same_run, read_summary, train_batch, train_run
 from igx_lite.train_config import TrainConfig
 
 PR_SET_PDEATHSIG = 1
@@ -85,9 +86,31 @@ def _run_one(spec: RunSpec) -> dict:
     return train_run(spec.config, spec.out, resume=resume, progress=False, command=spec.command)
 
 
-def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = None, progress: bool = True) -> list[dict]:
-    """Run every unfinished spec; returns the summaries of all specs, in order."""
+def _run_batch(specs: list[RunSpec]) -> list[dict]:
+    return train_batch([s.config for s in specs], [s.out for s in specs], progress=False, command=specs[0].command)
+
+
+def batches(specs: list[RunSpec], seeds: int) -> list[list[RunSpec]]:
+    """The specs in batches of at most ``seeds`` runs of one configuration (and one command), seeds apart,
+    in the order their first runs come."""
+    groups: dict = {}
+    for spec in specs:
+        key = (json.dumps({**spec.config.to_dict(), "seed": None}, sort_keys=True), spec.command)
+        groups.setdefault(key, []).append(spec)
+    out = []
+    for group in groups.values():
+        out += [group[k:k + seeds] for k in range(0, len(group), seeds)]
+    return sorted(out, key=lambda b: specs.index(b[0]))
+
+
+def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = None, progress: bool = True,
+            batch_seeds: int | None = 1) -> list[dict]:
+    """Run every unfinished spec; returns the summaries of all specs, in order. ``batch_seeds``: runs of one
+    configuration train as seed batches of this many (:mod:`igx_lite.lab.batched`; 1: one run per process,
+    None: chosen from the runs, the workers and the memory). An executor elsewhere takes one run per task."""
     todo = [s for s in specs if not s.finished]
+    if batch_seeds is not None and batch_seeds < 1:
+        raise ValueError(f"batch_seeds = {batch_seeds!r} is not allowed: expected an integer >= 1")
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="runs", unit="run", disable=not progress)
     own = executor is None
     if own:
@@ -97,11 +120,16 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
     try:
         if elsewhere:  # the executor writes each run's files here as they come back
             futures = [executor.submit_run(s) for s in todo]
-        else:
+        elif batch_seeds == 1:
             futures = [executor.submit(_run_one, s) for s in todo]
+        else:
+            from igx_lite.lab.memory import batch_seeds_for
+
+            seeds = batch_seeds or (batch_seeds_for(todo[0].config, len(todo), workers) if todo else 1)
+            futures = [executor.submit(_run_batch, b) for b in batches(todo, seeds)]
         for future in as_completed(futures):
-            future.result()  # a failed run stops the sweep with its error; finished runs stay
-            bar.update(1)
+            result = future.result()  # a failed run stops the sweep with its error; finished runs stay
+            bar.update(len(result) if isinstance(result, list) else 1)
             left = sum(not f.done() for f in futures)
             bar.set_postfix(running=min(left, workers), waiting=max(left - workers, 0), refresh=False)
     except BaseException:
