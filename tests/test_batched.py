@@ -119,3 +119,57 @@ def test_a_batch_is_one_configuration():
         check_batch([small_run("maddpg", seed=0), small_run("icm", seed=1)])
     with pytest.raises(ConfigError, match="each seed once"):
         check_batch([small_run("maddpg", seed=0), small_run("maddpg", seed=0)])
+
+
+def test_batch_folders_equal_single_run_folders_and_resume_after_a_crash(tmp_path, monkeypatch):
+    from igx_lite.lab import batched
+    from igx_lite.lab.recheck import compare_runs, reproduced
+    from igx_lite.lab.run_folder import CHECKPOINT, train_batch, train_run
+
+    configs = [small_run("igx", seed=s, goexplore=GoExploreConfig(explore_steps=10)) for s in (1, 2)]
+    for c in configs:
+        train_run(c, tmp_path / "single" / f"seed_{c.seed}", progress=False)
+    outs = [tmp_path / "batch" / f"seed_{c.seed}" for c in configs]
+    original = batched.BatchTrainer.run_episode
+
+    def dies_in_episode_4(self):
+        if self.episode == 3:
+            raise KeyboardInterrupt("killed")
+        return original(self)
+
+    monkeypatch.setattr(batched.BatchTrainer, "run_episode", dies_in_episode_4)
+    with pytest.raises(KeyboardInterrupt):
+        train_batch(configs, outs, progress=False)
+    assert all((o / CHECKPOINT).exists() for o in outs), "each seed keeps its own checkpoint"
+    monkeypatch.setattr(batched.BatchTrainer, "run_episode", original)
+    summaries = train_batch(configs, outs, progress=False)
+    assert [s["resumed_at_episode"] for s in summaries] == [2, 2]
+    for c, o in zip(configs, outs):
+        result = compare_runs(tmp_path / "single" / f"seed_{c.seed}", o)
+        assert reproduced(result), result
+        assert not (o / CHECKPOINT).exists()
+
+
+def test_sweeps_group_runs_of_one_configuration(tmp_path):
+    from igx_lite.lab.sweep import RunSpec, batches
+
+    specs = [RunSpec(small_run(m, seed=s), tmp_path / f"{m}_{s}") for s in range(5) for m in ("maddpg", "icm")]
+    groups = batches(specs, 2)
+    assert [[(g.config.method, g.config.seed) for g in b] for b in groups] == [
+        [("maddpg", 0), ("maddpg", 1)], [("icm", 0), ("icm", 1)], [("maddpg", 2), ("maddpg", 3)],
+        [("icm", 2), ("icm", 3)], [("maddpg", 4)], [("icm", 4)]]
+
+
+def test_a_seed_twice_goes_to_two_batches(tmp_path):
+    from igx_lite.lab.sweep import RunSpec, batches
+
+    specs = [RunSpec(small_run("maddpg", seed=s), tmp_path / f"{k}") for k, s in enumerate((0, 1, 0))]
+    assert [[g.out.name for g in b] for b in batches(specs, 30)] == [["0", "1"], ["2"]]
+
+
+def test_batch_seeds_option_says_what_it_takes(capsys):
+    from igx_lite.lab.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["reproduce", "exp4", "--smoke", "--batch-seeds", "many"])
+    assert "expected auto or an integer in 1..1000, got 'many'" in capsys.readouterr().err

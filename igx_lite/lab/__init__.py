@@ -1,7 +1,10 @@
 """The lab: running, keeping and checking runs (plumbing, not the method).
 
 - ``run_folder``: one run's folder (train it, resume it, read it back: metrics.csv, summary.json, model.pt)
-- ``sweep``: many runs at once (``RunSpec``, ``run_all`` on a process pool or any executor)
+- ``sweep``: many runs at once (``RunSpec``, ``run_all`` on a process pool or any executor, run by run or in
+  seed batches)
+- ``batched``, ``batched_game``, ``batched_learners``: the seed-batched engine, S seeds of one configuration
+  trained in lockstep in one process, each seed's results a single run's bit for bit
 - ``cluster``: the same sweeps on a Ray cluster
 - ``files``: checked JSON reads and writes, output folders, one writer per folder (locks)
 - ``provenance``: the command, commit, machine and versions written beside every result

@@ -202,3 +202,58 @@ def format_learn_result(record: dict) -> str:
                          f"prey boundary penalty {b.mean():7.1f} +/- {b.std():6.1f}   "
                          f"per seed: {', '.join(f'{x:.2f}' for x in c)}")
     return "\n".join(lines)
+
+
+def bench_sweep(config, batch_sizes=(1, 10, 30), threads: int = 1, progress: bool = True) -> dict:
+    """Seed-runs per core-hour of ``config`` (seeds 0, 1, ...) with the single-run trainer and with seed batches
+    of each size (:mod:`igx_lite.lab.batched`), one after another in this process, on one thread; and each
+    one's time per seed against the runs' own multiply floor (:mod:`igx_lite.lab.floor`: the multiplies of one
+    update, timed alone, times the run's updates)."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from igx_lite.lab.batched import BatchTrainer
+    from igx_lite.lab.floor import bench_floor
+    from igx_lite.train import Trainer
+
+    if not batch_sizes or any(isinstance(b, bool) or not isinstance(b, int) or b < 1 for b in batch_sizes):
+        raise ValueError(f"batch_sizes = {batch_sizes!r}: expected positive integers")
+    config = config.with_(threads=threads)
+    warm = config.with_(episodes=config.eval_every, checkpoint_every=config.eval_every, test_episodes=1)
+    Trainer(warm).train(progress=False)  # untimed: the first run's one-off costs (torch's start, loading files)
+    BatchTrainer.start([warm.with_(seed=s) for s in range(2)]).train(progress=False)
+    rows = []
+    steps = [("single-run trainer", 0)] + [(f"batch of {b}", b) for b in batch_sizes]
+    for name, size in tqdm(steps, desc="bench sweep", unit="engine", disable=not progress):
+        start = time.perf_counter()
+        if size == 0:
+            trainer = Trainer(config.with_(seed=0))
+            trainer.train(progress=False)
+            trainer.test()
+            updates, seeds = trainer.updates, 1
+        else:
+            batch = BatchTrainer.start([config.with_(seed=s) for s in range(size)])
+            batch.train(progress=False)
+            batch.test()
+            updates, seeds = batch.trainers[0].updates, size
+        seconds = (time.perf_counter() - start) / seeds
+        rows.append({"engine": name, "seeds": seeds, "seconds_per_run": seconds, "runs_per_core_hour": 3600 / seconds,
+                     "updates_per_run": updates})
+    floor = bench_floor(methods=(config.method,), threads=threads, rounds=3, progress=False)["methods"][config.method]
+    for row in rows:
+        row["floor_seconds"] = row["updates_per_run"] * floor["floor_ms"] / 1e3
+        row["to_floor"] = row["seconds_per_run"] / row["floor_seconds"] if row["floor_seconds"] else float("nan")
+    return {"config": config.to_dict(), "episodes": config.episodes, "threads": threads, "torch": torch.__version__,
+            "floor_ms_per_update": floor["floor_ms"], "engines": rows}
+
+
+def format_sweep_result(record: dict, name: str = "") -> str:
+    single = record["engines"][0]["seconds_per_run"]
+    lines = [f"bench sweep: {name or record['config']['method']}, {record['episodes']} episodes per run, "
+             f"{record['threads']} thread, torch {record['torch']}, {machine()}",
+             f"multiply floor: {record['floor_ms_per_update']:.1f} ms per update",
+             f"{'engine':<20} {'s per run':>10} {'runs/core-hour':>15} {'vs single':>10} {'x floor':>8}"]
+    for row in record["engines"]:
+        lines.append(f"{row['engine']:<20} {row['seconds_per_run']:>10.1f} {row['runs_per_core_hour']:>15.0f} "
+                     f"{single / row['seconds_per_run']:>9.2f}x {row['to_floor']:>8.1f}")
+    return "\n".join(lines)

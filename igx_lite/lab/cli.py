@@ -39,14 +39,20 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
-    bench.add_argument("what", choices=["env", "train", "learn", "floor"],
+    bench.add_argument("what", choices=["env", "train", "learn", "floor", "sweep"],
                        help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
                        "learn: several seeds trained, then played against random agents; floor: one per-step "
-                       "learning step against the time of its own matrix multiplies alone")
+                       "learning step against the time of its own matrix multiplies alone; sweep: seed-runs per core-hour of an "
+                       "experiment-4 arm, single-run trainer against seed batches (--batch-sizes), and each against "
+                       "the runs' multiply floor")
     bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
                        help="train/learn: MADDPG preset (default: %(default)s)")
     bench.add_argument("--episodes", type=positive_int, default=None,
-                       help="train/learn: training episodes (default: 500; train with per-step: 20)")
+                       help="train/learn: training episodes (default: 500; train with per-step: 20; sweep: 100)")
+    bench.add_argument("--arm", default="maddpg", choices=["maddpg", "icm_live", "ge_live", "igx_paper", "igx_live"],
+                       help="sweep: the experiment-4 arm (its folder name; default: %(default)s)")
+    bench.add_argument("--batch-sizes", type=bounded_int(1, 1000), nargs="+", default=[1, 10, 30],
+                       help="sweep: seeds per batch, one measurement each (default: 1 10 30)")
     bench.add_argument("--method", nargs="+", choices=list(METHODS), default=None,
                        help="train, floor: the methods to time; learn: the method to train (the first) "
                        "(default: maddpg; floor: maddpg icm)")
@@ -190,6 +196,13 @@ def bench_command(args: argparse.Namespace) -> int:
 
         print(format_floor(bench_floor(methods=tuple(dict.fromkeys(args.method)), threads=args.threads,
                                         rounds=args.rounds)))
+    elif args.what == "sweep":
+        from igx_lite.experiments.exp4 import ARMS, arm_config
+
+        arm = next(a for a in ARMS if a.folder == args.arm)
+        config = arm_config(arm, 0, episodes=args.episodes or 100)
+        print(bench.format_sweep_result(bench.bench_sweep(config, batch_sizes=tuple(args.batch_sizes), threads=args.threads),
+                                        name=f"experiment 4's {arm.label} arm"))
     elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":

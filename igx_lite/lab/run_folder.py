@@ -174,14 +174,16 @@ def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict
 
 
 def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bool = True,
-                command: list[str] | str | None = None) -> list[dict]:
+                command: list[str] | str | None = None, commands: list | None = None) -> list[dict]:
     """Train (or resume) the runs ``configs[k]`` into ``outs[k]`` as seed batches (:mod:`igx_lite.lab.batched`),
-    holding every folder's lock; each folder ends exactly as :func:`train_run` leaves it. Runs resume from
+    holding every folder's lock; each folder ends exactly as :func:`train_run` leaves it (``command``: the
+    provenance's command of every run, or ``commands``: one per run). Runs resume from
     their own checkpoints; runs whose checkpoints stand at different episodes (a kill between two seeds'
     saves) train as separate batches. Returns the summaries, in order."""
     check_batch(configs)
     check_batch_fits(configs[0], len(configs))
     outs = [Path(o) for o in outs]
+    commands = {id(out): c for out, c in zip(outs, commands or [command] * len(configs))}
     for config, out in zip(configs, outs):
         check_run_folder(config, out, resume=True if (out / CHECKPOINT).exists() or (out / SUMMARY).exists() else False)
     with contextlib.ExitStack() as locks:
@@ -207,7 +209,8 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
 
             batch.train(on_checkpoint=save, progress=progress)
             for t, test in zip(trainers, batch.test()):
-                finish_run(t, folders[id(t)], resumed_at, command or "igx_lite.lab.run_folder.train_batch", test=test)
+                out = folders[id(t)]
+                finish_run(t, out, resumed_at, commands[id(out)] or "igx_lite.lab.run_folder.train_batch", test=test)
     return [json.loads((out / SUMMARY).read_text()) for out in outs]
 
 

@@ -87,19 +87,29 @@ def _run_one(spec: RunSpec) -> dict:
 
 
 def _run_batch(specs: list[RunSpec]) -> list[dict]:
-    return train_batch([s.config for s in specs], [s.out for s in specs], progress=False, command=specs[0].command)
+    return train_batch([s.config for s in specs], [s.out for s in specs], progress=False,
+                       commands=[s.command for s in specs])
 
 
 def batches(specs: list[RunSpec], seeds: int) -> list[list[RunSpec]]:
-    """The specs in batches of at most ``seeds`` runs of one configuration (and one command), seeds apart,
-    in the order their first runs come."""
+    """The specs in batches of at most ``seeds`` runs of one configuration, seeds apart (a seed twice goes to
+    two batches), in the order their first runs come."""
     groups: dict = {}
     for spec in specs:
-        key = (json.dumps({**spec.config.to_dict(), "seed": None}, sort_keys=True), spec.command)
+        key = json.dumps({**spec.config.to_dict(), "seed": None}, sort_keys=True)
         groups.setdefault(key, []).append(spec)
     out = []
     for group in groups.values():
-        out += [group[k:k + seeds] for k in range(0, len(group), seeds)]
+        while group:
+            batch, rest, taken = [], [], set()
+            for spec in group:
+                if len(batch) < seeds and spec.config.seed not in taken:
+                    batch.append(spec)
+                    taken.add(spec.config.seed)
+                else:
+                    rest.append(spec)
+            out.append(batch)
+            group = rest
     return sorted(out, key=lambda b: specs.index(b[0]))
 
 
