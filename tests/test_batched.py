@@ -144,6 +144,7 @@ def test_batch_folders_equal_single_run_folders_and_resume_after_a_crash(tmp_pat
     monkeypatch.setattr(batched.BatchTrainer, "run_episode", original)
     summaries = train_batch(configs, outs, progress=False)
     assert [s["resumed_at_episode"] for s in summaries] == [2, 2]
+    assert [s["provenance"]["batch_seeds"] for s in summaries] == [[1, 2], [1, 2]]
     for c, o in zip(configs, outs):
         result = compare_runs(tmp_path / "single" / f"seed_{c.seed}", o)
         assert reproduced(result), result

@@ -142,9 +142,11 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command
     return finish_run(trainer, out, resumed_at, command)
 
 
-def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict | None = None) -> dict:
-    """Write a trained run's metrics, model.pt and summary.json (``test``: its test, when played elsewhere),
-    then remove its checkpoint; returns the summary."""
+def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict | None = None,
+               batch: list[int] | None = None) -> dict:
+    """Write a trained run's metrics, model.pt and summary.json (``test``: its test, when played elsewhere;
+    ``batch``: the seeds it trained beside, named in its provenance), then remove its checkpoint; returns the
+    summary."""
     config, checkpoint = trainer.config, out / CHECKPOINT
     write_metrics(out / METRICS, trainer.metrics)  # also when a kill fell between checkpoint and metrics
     # The policies (and curiosity modules) alone: no critics, targets or optimiser state.
@@ -166,7 +168,8 @@ def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict
         "exploration": exploration_summary(trainer),
         "resumed_at_episode": resumed_at or None,
         "config": config.to_dict(),
-        "provenance": provenance(command or "igx_lite.lab.run_folder.train_run", threads=config.threads),
+        "provenance": provenance(command or "igx_lite.lab.run_folder.train_run", threads=config.threads,
+                                 **({"batch_seeds": batch} if batch else {})),
     }
     atomic_write_json(out / SUMMARY, summary)
     checkpoint.unlink(missing_ok=True)  # the run is finished: nothing left to resume
@@ -210,7 +213,8 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
             batch.train(on_checkpoint=save, progress=progress)
             for t, test in zip(trainers, batch.test()):
                 out = folders[id(t)]
-                finish_run(t, out, resumed_at, commands[id(out)] or "igx_lite.lab.run_folder.train_batch", test=test)
+                finish_run(t, out, resumed_at, commands[id(out)] or "igx_lite.lab.run_folder.train_batch", test=test,
+                           batch=[x.config.seed for x in trainers])
     return [json.loads((out / SUMMARY).read_text()) for out in outs]
 
 
