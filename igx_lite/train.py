@@ -94,21 +94,26 @@ class Trainer:
         if len(self.buffer) < cfg.warmup:
             return
         if self.env_steps % cfg.update_every == 0:
-            obs, actions, rewards, next_obs = self.buffer.sample(cfg.batch_size, self.sample_rng)
-            stats = {}
-            if self.curiosity is not None:
-                # Intrinsic rewards are computed when a batch is drawn, by the module as it is now:
-                # novelty that has been learnt away no longer pays (notebook 02, interpretation 2).
-                intrinsic, stats = self.curiosity.step(obs, actions, next_obs)  # (B, A) rewards, then learn
-                stats["intrinsic_reward"] = intrinsic.mean(dim=0).numpy()
-                stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
-                rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
-            stats.update(self.learner.update(obs, actions, rewards, next_obs))
-            self.check_finite(stats)
-            self._losses.append(stats)
-            self.updates += 1
+            self.gradient_step()
         if self.env_steps % cfg.target_update_every == 0:
             self.learner.update_targets()
+
+    def gradient_step(self) -> None:
+        """Draw a batch; the curiosity module's rewards and step (icm, igx); one MADDPG update of every agent."""
+        cfg = self.config.maddpg
+        obs, actions, rewards, next_obs = self.buffer.sample(cfg.batch_size, self.sample_rng)
+        stats = {}
+        if self.curiosity is not None:
+            # Intrinsic rewards are computed when a batch is drawn, by the module as it is now:
+            # novelty that has been learnt away no longer pays (notebook 02, interpretation 2).
+            intrinsic, stats = self.curiosity.step(obs, actions, next_obs)  # (B, A) rewards, then learn
+            stats["intrinsic_reward"] = intrinsic.mean(dim=0).numpy()
+            stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
+            rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
+        stats.update(self.learner.update(obs, actions, rewards, next_obs))
+        self.check_finite(stats)
+        self._losses.append(stats)
+        self.updates += 1
 
     def check_finite(self, stats: dict) -> None:
         """Stop the run at the first update whose losses or gradient norms are NaN or infinite

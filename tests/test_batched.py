@@ -41,14 +41,14 @@ def without_seconds(rows):
     return [{k: v for k, v in row.items() if k != "seconds"} for row in rows]
 
 
-def check_equal(config, seeds=SEEDS):
+def check_equal(config, seeds=SEEDS, stacked_updates=True):
     configs = [config.with_(seed=s) for s in seeds]
     references = []
     for c in configs:
         t = Trainer(c)
         t.train(progress=False)
         references.append(t)
-    batch = BatchTrainer.start(configs)
+    batch = BatchTrainer.start(configs, stacked_updates=stacked_updates)
     batch.train(progress=False)
     tests = batch.test()
     for ref, got, test in zip(references, batch.trainers, tests):
@@ -64,10 +64,11 @@ def check_equal(config, seeds=SEEDS):
     return references, batch
 
 
+@pytest.mark.parametrize("stacked_updates", [True, False], ids=["stacked updates", "updates seed by seed"])
 @pytest.mark.parametrize("method", ["maddpg", "icm", "ge", "igx"])
-def test_every_method_equals_single_runs(method):
+def test_every_method_equals_single_runs(method, stacked_updates):
     config = small_run(method, goexplore=GoExploreConfig(explore_steps=10))
-    references, _ = check_equal(config)
+    references, _ = check_equal(config, stacked_updates=stacked_updates)
     assert all(t.updates > 0 for t in references), "the runs must learn for the comparison to mean anything"
 
 

@@ -29,8 +29,9 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from igx_lite.env import ConfigError
+from igx_lite.env import CATCH_REWARD, ConfigError
 from igx_lite.evader import FrozenPolicy, evader_actions
+from igx_lite.goexplore import inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
 from igx_lite.train import Trainer
@@ -95,13 +96,16 @@ def shared_rule(rules: list) -> list:
 class BatchTrainer:
     """S reference trainers (one configuration, S seeds) trained in lockstep."""
 
-    def __init__(self, trainers: list[Trainer]) -> None:
+    def __init__(self, trainers: list[Trainer], stacked_updates: bool = False) -> None:
         check_batch([t.config for t in trainers])
         self.trainers, self.config = trainers, trainers[0].config
         counters = {(t.episode, t.env_steps) for t in trainers}
         if len(counters) != 1:
             raise ConfigError(f"a batch trains in lockstep; its runs are at different episodes ({sorted(counters)})")
         self.n_seeds = S = len(trainers)
+        # On a CPU each seed's own update (its reference's) is faster than one update of the whole stack, whose
+        # activations (S x 4 x 1,024 x 64 floats) no longer fit in the caches; both give the same numbers.
+        self.stacked_updates = stacked_updates
         self.learner = BatchedMADDPG([t.learner for t in trainers])
         self.curiosity = BatchedICM([t.curiosity for t in trainers]) if trainers[0].curiosity is not None else None
         self.game = BatchedTagGame(self.config.game, S)
@@ -109,8 +113,8 @@ class BatchTrainer:
         self._play_games: dict = {}  # (game config, games) -> BatchedTagGame, for evaluations and tests
 
     @classmethod
-    def start(cls, configs: list[TrainConfig]) -> BatchTrainer:
-        return cls([Trainer(c) for c in configs])
+    def start(cls, configs: list[TrainConfig], stacked_updates: bool = False) -> BatchTrainer:
+        return cls([Trainer(c) for c in configs], stacked_updates=stacked_updates)
 
     @property
     def episode(self) -> int:
@@ -171,7 +175,10 @@ class BatchTrainer:
                     t.learn_if_due()
             return
         env_steps = trainers[0].env_steps
-        if env_steps % cfg.update_every == 0:
+        if env_steps % cfg.update_every == 0 and not self.stacked_updates:  # each seed's own (see __init__)
+            for t in trainers:
+                t.gradient_step()
+        elif env_steps % cfg.update_every == 0:
             batches = [t.buffer.sample(cfg.batch_size, t.sample_rng) for t in trainers]
             obs, actions, rewards, next_obs = (torch.stack(x) for x in zip(*batches))
             extra = [{} for _ in trainers]
@@ -206,9 +213,14 @@ class BatchTrainer:
         while not done:
             a = self.act(obs, rngs)
             next_obs, rewards, done = game.step(a)
+            # ExplorationStats.add for each seed's one transition, its terms computed for every seed at once.
+            inside, contacts = inside_arena(game.pos[:, :A]).astype(np.int64), rewards[:, 0] / CATCH_REWARD
             for s, t in enumerate(trainers):
                 t.buffer.add(obs[s], a[s], rewards[s], next_obs[s])
-                t.exploration.add("episode", game.pos[s, :A], rewards[s])
+                counts = t.exploration.counts["episode"]
+                counts[0] += 1
+                counts[1:1 + A] += inside[s]
+                counts[-1] += contacts[s]
                 t.env_steps += 1
             self.learn_if_due()
             obs, total = next_obs, total + rewards

@@ -5,7 +5,7 @@ Performance), and nearly all of its arithmetic is matrix multiplies. So the floo
 very multiplies take alone, one after another, at the speed this machine runs them.
 
 1. The learning step is what training runs at each environment step of the per-step regime,
-   :meth:`igx_lite.train.Trainer.learn_if_due`: draw a batch, the curiosity module's step (``icm``),
+   :meth:`igx_lite.train.Trainer.learn_if_due` (its gradient_step): draw a batch, the curiosity module's step (``icm``),
    MADDPG's update, and at every 10th step the soft update of the targets. It runs under
    ``torch.profiler`` with ``record_shapes``: every matrix multiply of the forward and the backward
    passes, with its operator, input shapes and input strides (a backward pass multiplies transposed
