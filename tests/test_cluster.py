@@ -22,7 +22,7 @@ import pytest
 from conftest import kill_run, metrics_without_time, small_run
 
 from igx_lite.experiments.exp4 import PREY_MODEL, reproduce_exp4
-from igx_lite.lab.cluster import pack, train_elsewhere, unpack
+from igx_lite.lab.cluster import pack, pack_batch, train_elsewhere, unpack
 from igx_lite.lab.recheck import compare_runs, reproduced
 from igx_lite.lab.run_folder import train_run
 from igx_lite.lab.sweep import RunSpec
@@ -182,6 +182,16 @@ def test_a_sweep_on_a_ray_cluster_writes_the_process_pools_files_bit_for_bit(clu
     assert not list(tmp_path.glob("exp4/*/seed_*/checkpoint.pt")) and not list(tmp_path.glob("exp4/*/seed_*/.*.tmp"))
 
 
+def test_seed_batches_on_a_ray_cluster_write_the_process_pools_files_bit_for_bit(cluster, pool_sweep, tmp_path):
+    process = subprocess.Popen([sys.executable, "-m", "igx_lite", "reproduce", "exp4", "--smoke", "--executor", "ray",
+                                "--address", cluster.address, "--out", str(tmp_path), "--batch-seeds", "2"],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=cluster.env)
+    finish(process)
+    assert_same_runs(pool_sweep, tmp_path)
+    summaries = [json.loads((f / "summary.json").read_text()) for f in run_folders(tmp_path)]
+    assert all(s["provenance"]["batch_seeds"] == [0, 1] for s in summaries), "each task trained a batch of 2 seeds"
+
+
 def test_a_worker_killed_mid_run_and_a_driver_killed_mid_sweep_leave_the_same_results(cluster, pool_sweep, tmp_path):
     process = sweep(cluster, tmp_path)
     killed, deadline = None, time.monotonic() + SWEEP_LIMIT
@@ -308,6 +318,33 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     assert summaries[1]["resumed_at_episode"] == 2 and summaries[0]["test"] == summaries[1]["test"]
     assert metrics_without_time(tmp_path / "killed" / "metrics.csv") == metrics_without_time(tmp_path / "whole" / "metrics.csv")
     assert (tmp_path / "killed" / "model.pt").read_bytes() == (tmp_path / "whole" / "model.pt").read_bytes()
+
+
+def test_a_batch_shipped_with_a_checkpoint_trains_away_from_the_repository_as_single_runs(tmp_path, monkeypatch):
+    """No Ray here: a packed seed batch, its runs resuming together from the checkpoints they travelled with."""
+    import igx_lite.lab.cluster
+    import igx_lite.train_config
+
+    configs = [small_run("maddpg", seed=s, prey="frozen", prey_model=PREY_MODEL) for s in (5, 6)]
+    for c in configs:
+        train_run(c, tmp_path / "whole" / str(c.seed), progress=False)
+    for c in configs:
+        kill_run(c, tmp_path / "batch" / str(c.seed), monkeypatch, die_at=2)
+    specs = [RunSpec(c, tmp_path / "batch" / str(c.seed)) for c in configs]
+    job = pack_batch(specs)
+    monkeypatch.setattr(igx_lite.train_config, "ROOT", tmp_path / "no_repository")
+    monkeypatch.setattr(igx_lite.lab.cluster, "STREAM_POLL_SECONDS", 0.001)
+    *checkpoints, result = train_elsewhere(job)
+    assert all(set(c) == {"checkpoint", "run"} for c in checkpoints)
+    for spec, files in zip(specs, result["files"]):
+        unpack(spec, {"files": files, "host": result["host"]})
+    for c in configs:
+        summary = json.loads((tmp_path / "batch" / str(c.seed) / "summary.json").read_text())
+        assert summary["resumed_at_episode"] == 2 and summary["provenance"]["batch_seeds"] == [5, 6]
+        assert metrics_without_time(tmp_path / "batch" / str(c.seed) / "metrics.csv") == \
+            metrics_without_time(tmp_path / "whole" / str(c.seed) / "metrics.csv")
+        assert (tmp_path / "batch" / str(c.seed) / "model.pt").read_bytes() == \
+            (tmp_path / "whole" / str(c.seed) / "model.pt").read_bytes()
 
 
 @pytest.mark.parametrize("options, message", [

@@ -64,3 +64,12 @@ def test_a_run_trained_on_another_machine_is_said_to_be_so_up_front(tmp_path):
 def test_a_folder_without_a_finished_run_is_one_clear_error(tmp_path):
     done = subprocess.run([sys.executable, "-m", "igx_lite", "recheck", str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "holds no finished run" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_metrics_that_are_nan_in_both_runs_are_the_same(tmp_path):
+    """An evaluation before the warm-up has no update, so its losses are NaN, in the run and in its retrain."""
+    config = small_run("maddpg", seed=4).with_(eval_every=1, checkpoint_every=2)
+    train_run(config, tmp_path / "a", progress=False)
+    assert "nan" in (tmp_path / "a" / "metrics.csv").read_text().splitlines()[1]
+    [result] = recheck([tmp_path / "a"], scratch=tmp_path / "scratch", workers=1, progress=False, batch_seeds=1)
+    assert reproduced(result) and result["first_difference"] is None

@@ -80,47 +80,75 @@ def pack(spec) -> dict:
             "inputs": inputs}
 
 
+def pack_batch(specs: list) -> dict:
+    """What a worker needs to train ``specs`` (runs of one configuration, seeds apart) as one seed batch."""
+    return {"runs": [pack(spec) for spec in specs]}
+
+
 def train_elsewhere(job: dict):
     """On a worker: train the packed run in a temporary folder. A generator: ``{"checkpoint": bytes}`` each
-    time the run writes a checkpoint, then ``{"files": name -> bytes, "host": machine}`` once it finished."""
-    from igx_lite.lab.run_folder import CHECKPOINT, train_run
+    time the run writes a checkpoint, then ``{"files": name -> bytes, "host": machine}`` once it finished.
+    A packed batch (:func:`pack_batch`) trains as one seed batch (:func:`igx_lite.lab.run_folder.train_batch`):
+    its items name their run (``"run": k``) and its files are one dict per run."""
+    runs = job.get("runs") or [job]
+    for item in _train_in_temporary_folders(runs):
+        if "runs" in job:
+            yield item
+        elif "checkpoint" in item:
+            yield {"checkpoint": item["checkpoint"]}
+        else:
+            yield {"files": item["files"][0], "host": item["host"]}
+
+
+def _train_in_temporary_folders(runs: list[dict]):
+    from igx_lite.lab.run_folder import CHECKPOINT, train_batch, train_run
 
     root = Path(tempfile.mkdtemp(prefix="igx_run_"))
     previous = os.environ.get(INPUTS_VARIABLE)
     try:
-        for name, data in job["inputs"].items():
-            (root / "inputs" / name).parent.mkdir(parents=True, exist_ok=True)
-            (root / "inputs" / name).write_bytes(data)
-        out = root / "run"
-        out.mkdir()
-        for name, data in job["folder"].items():
-            (out / name).write_bytes(data)
+        outs = []
+        for k, run in enumerate(runs):
+            for name, data in run["inputs"].items():
+                (root / "inputs" / name).parent.mkdir(parents=True, exist_ok=True)
+                (root / "inputs" / name).write_bytes(data)
+            out = root / f"run_{k}"
+            out.mkdir()
+            for name, data in run["folder"].items():
+                (out / name).write_bytes(data)
+            outs.append(out)
         os.environ[INPUTS_VARIABLE] = str(root / "inputs")
         failed = []
 
         def train() -> None:
             try:
-                train_run(job["config"], out, resume=(out / CHECKPOINT).exists(), progress=False,
-                          command=job["command"])
+                if len(runs) == 1:
+                    train_run(runs[0]["config"], outs[0], resume=(outs[0] / CHECKPOINT).exists(), progress=False,
+                              command=runs[0]["command"])
+                else:
+                    train_batch([r["config"] for r in runs], outs, progress=False, commands=[r["command"] for r in runs])
             except BaseException as err:  # raised below, in the generator's own thread
                 failed.append(err)
 
-        sent = _identity(out / CHECKPOINT)  # the one it came with needs no sending back
+        sent = [_identity(out / CHECKPOINT) for out in outs]  # the ones they came with need no sending back
         training = threading.Thread(target=train, name="train_run")
         training.start()
         while training.is_alive():
             training.join(STREAM_POLL_SECONDS)
-            latest = _identity(out / CHECKPOINT)
-            if latest is not None and latest != sent and training.is_alive():
-                try:
-                    data = (out / CHECKPOINT).read_bytes()  # written atomically: the old file or the new one
-                except FileNotFoundError:  # the run finished and deleted it meanwhile
-                    continue
-                sent = latest
-                yield {"checkpoint": data}
+            for k, out in enumerate(outs):
+                latest = _identity(out / CHECKPOINT)
+                if latest is not None and latest != sent[k] and training.is_alive():
+                    try:
+                        data = (out / CHECKPOINT).read_bytes()  # written atomically: the old file or the new one
+                    except FileNotFoundError:  # the run finished and deleted it meanwhile
+                        continue
+                    sent[k] = latest
+                    yield {"checkpoint": data, "run": k}
         if failed:
-            raise _named_for_driver(failed[0], out, job["out"])
-        yield {"files": read_folder(out, skip=KEPT_OUT), "host": platform.node()}
+            err = failed[0]
+            for out, run in zip(outs, runs):
+                err = _named_for_driver(err, out, run["out"])
+            raise err
+        yield {"files": [read_folder(out, skip=KEPT_OUT) for out in outs], "host": platform.node()}
     finally:
         if previous is None:
             os.environ.pop(INPUTS_VARIABLE, None)
@@ -288,14 +316,61 @@ class RayExecutor(Executor):
         threading.Thread(target=self._follow, args=(spec, job, future), daemon=True, name=f"run {spec.out}").start()
         return future
 
+    def submit_batch(self, specs: list) -> Future:
+        """Train ``specs`` (runs of one configuration, seeds apart) as one seed batch in one task: each run's
+        checkpoints come back into its folder as they are written, its files once the batch finished. The
+        Future ends with a list: the machine that ran it, once per run."""
+        job = pack_batch(specs)
+        future = Future()
+        future.set_running_or_notify_cancel()
+        self._futures.append(future)
+        threading.Thread(target=self._follow, args=(specs, job, future), daemon=True,
+                         name=f"batch {specs[0].out}").start()
+        return future
+
     def _follow(self, spec, job: dict, future: Future) -> None:
-        """In a thread of the driver: follow the run to its end; whatever happens, its future ends too."""
+        """In a thread of the driver: follow the run (or batch: a list of specs) to its end; whatever happens,
+        its future ends too."""
         try:
             future.set_result(self._train(spec, job))
         except BaseException as err:
             future.set_exception(err)
 
-    def _train(self, spec, job: dict) -> str:
+    def _train(self, spec, job: dict):
+        if isinstance(spec, list):
+            return self._train_batch(spec, job)
+        return self._train_one(spec, job)
+
+    def _train_batch(self, specs: list, job: dict) -> list[str]:
+        errors = self._ray.exceptions
+        died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
+                errors.OutOfMemoryError)
+        for attempt in range(self.retries + 1):
+            if self._closing:
+                raise ClusterError(f"the batch for {specs[0].out} was not sent: the executor is shut down")
+            stream = self._stream.remote(train_elsewhere, job)
+            self._refs.append(stream)
+            try:
+                for ref in stream:
+                    item = self._ray.get(ref)
+                    if "files" in item:
+                        for spec, files in zip(specs, item["files"]):
+                            unpack(spec, {"files": files, "host": item["host"]})
+                        return [item["host"]] * len(specs)
+                    keep_checkpoint(specs[item["run"]], item["checkpoint"])
+                raise ClusterError(f"the batch for {specs[0].out} ended on the cluster without sending its files")
+            except errors.RayTaskError as err:
+                raise err.cause from None
+            except died:
+                if attempt == self.retries:
+                    raise
+                job = pack_batch(specs)  # again, with the latest checkpoints that came back
+            except BaseException:
+                self._ray.cancel(stream, force=True)
+                raise
+        raise AssertionError("unreachable: the last attempt returns or raises")
+
+    def _train_one(self, spec, job: dict) -> str:
         errors = self._ray.exceptions
         died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
                 errors.OutOfMemoryError)  # the worker process or its machine went away under the run

@@ -138,8 +138,8 @@ def add_batch_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-seeds", type=batch_seeds_arg, default=None, metavar="N|auto",
                         help="train the runs of one configuration N seeds at a time in one process (the seed-batched "
                         "engine: each run's files are a single run's, bit for bit); 1: one run per process; auto (the "
-                        "default): as many as the runs spread over --workers need, at most 30, within memory. A Ray cluster takes one run "
-                        "per task")
+                        "default): as many as the runs spread over --workers (a Ray cluster: its CPUs) need, at most 30, within this "
+                        "machine's memory; on a Ray cluster one task trains one batch")
 
 
 def add_executor_options(parser: argparse.ArgumentParser, prefix: str = "") -> None:

@@ -117,7 +117,8 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
             batch_seeds: int | None = 1) -> list[dict]:
     """Run every unfinished spec; returns the summaries of all specs, in order. ``batch_seeds``: runs of one
     configuration train as seed batches of this many (:mod:`igx_lite.lab.batched`; 1: one run per process,
-    None: chosen from the runs, the workers and the memory). An executor elsewhere takes one run per task."""
+    None: chosen from the runs, the workers and the memory). An executor elsewhere with ``submit_batch`` (Ray)
+    takes one batch per task."""
     todo = [s for s in specs if not s.finished]
     if batch_seeds is not None and batch_seeds < 1:
         raise ValueError(f"batch_seeds = {batch_seeds!r} is not allowed: expected an integer >= 1")
@@ -128,14 +129,18 @@ def run_all(specs: list[RunSpec], workers: int = 2, executor: Executor | None = 
                                        initializer=die_with_parent, initargs=(os.getpid(),))
     elsewhere = not getattr(executor, "shares_files", True)  # its workers see none of this disk
     try:
-        if elsewhere:  # the executor writes each run's files here as they come back
-            futures = [executor.submit_run(s) for s in todo]
-        elif batch_seeds == 1:
-            futures = [executor.submit(_run_one, s) for s in todo]
-        else:
+        seeds = 1
+        if batch_seeds != 1 and todo:
             from igx_lite.lab.memory import batch_seeds_for
 
-            seeds = batch_seeds or (batch_seeds_for(todo[0].config, len(todo), workers) if todo else 1)
+            seeds = batch_seeds or batch_seeds_for(todo[0].config, len(todo), getattr(executor, "cpus", workers))
+        if elsewhere and seeds > 1 and hasattr(executor, "submit_batch"):  # one task per batch
+            futures = [executor.submit_batch(b) for b in batches(todo, seeds)]
+        elif elsewhere:  # the executor writes each run's files here as they come back
+            futures = [executor.submit_run(s) for s in todo]
+        elif seeds == 1:
+            futures = [executor.submit(_run_one, s) for s in todo]
+        else:
             futures = [executor.submit(_run_batch, b) for b in batches(todo, seeds)]
         for future in as_completed(futures):
             result = future.result()  # a failed run stops the sweep with its error; finished runs stay
