@@ -229,13 +229,14 @@ class MADDPG:
 
     # -- acting -------------------------------------------------------------
     @torch.no_grad()
-    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, logits: np.ndarray | None = None) -> np.ndarray:
         """Joint action (n_agents,) for observations (n_agents, max_obs_dim).
 
         With ``rng``: a sample of each agent's softmax policy (Gumbel-max, the forward pass
         of the Gumbel-softmax), for exploration. Without: the greedy action, argmax of logits.
+        ``logits``: the actors' logits for ``obs``, where they were computed already (igx_lite.lab.batched).
         """
-        logits = self.actors.numpy_forward(obs)  # (A, n_actions)
+        logits = self.actors.numpy_forward(obs) if logits is None else logits  # (A, n_actions)
         if rng is not None:
             logits = logits - np.log(rng.exponential(size=logits.shape))  # + Gumbel(0, 1) noise
         actions = logits.argmax(axis=1)

@@ -165,9 +165,21 @@ class Trainer:
                                 end=self.game.snapshot())
 
     def end_episode(self, seed, start, total, positions, actions, step_rewards, returns, snapshots, end=None):
-        """What follows an episode's steps: coverage, the archives, the exploration phase (``end``: the state
-        the episode ended in, where a continuation starts). Also :mod:`igx_lite.lab.batched`'s, after its
-        lockstep episodes."""
+        """What follows an episode's steps: coverage and the archives, then the exploration phase (``end``: the
+        state the episode ended in, where a continuation starts), then its counts. Returns the episode's return."""
+        positions, actions = self.archive_episode(seed, positions, actions, returns, snapshots)
+        phase = None
+        if self.explorer is not None:
+            # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
+            # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
+            phase = self.explorer.explore(self.buffer, self.episode, self.learner,
+                                          end=None if self.explorer.keeps_archive else end)
+        self.count_phase(seed, start, positions, actions, step_rewards, phase)
+        return total
+
+    def archive_episode(self, seed, positions, actions, returns, snapshots):
+        """The episode's cells: into the coverage, and (igx, ge) into the archives; its positions and actions
+        as arrays."""
         keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
         positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
         self.coverage.add_episode(positions, self.episode)
@@ -175,19 +187,17 @@ class Trainer:
             self.explorer.add_start(seed, positions[0], self.episode)
         if keep:  # and every later frame of the episode
             self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
-        phase = None
-        if self.explorer is not None:
-            # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
-            # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
-            phase = self.explorer.explore(self.buffer, self.episode, self.learner,
-                                          end=None if self.explorer.keeps_archive else end)
+        return positions, actions
+
+    def count_phase(self, seed, start, positions, actions, step_rewards, phase) -> None:
+        """The phase's steps into the counters and exploration statistics; the episode, for views."""
+        if phase is not None:
             self.explore_steps += phase["steps"]
             if phase["steps"]:
                 self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])
         # What the episode did, for views such as igx_lite.viz.training_recording (not checkpointed).
         self.last_episode = {"seed": seed, "global_step": start, "actions": actions, "positions": positions,
                              "rewards": np.array(step_rewards), "phase": phase}
-        return total
 
     def play_greedy(self, seeds, game: TagGame | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
         """(len(seeds), A) episode returns of the policies (no learning): greedy, or sampled with ``rng``;

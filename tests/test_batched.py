@@ -81,6 +81,11 @@ def test_live_settings_and_seeds_that_reach_the_warm_up_apart():
     assert len({t.explore_steps for t in references}) > 1, "the seeds' phases must differ in length here"
 
 
+def test_phases_that_replay_their_cells_with_the_policies_and_a_random_driver():
+    check_equal(small_run("igx", goexplore=GoExploreConfig(explore_steps=10, return_by="replay", explore_policy="policy",
+                                                           driver="random")))
+
+
 def test_continuation_and_predator_drivers():
     config = small_run("ge", goexplore=GoExploreConfig(explore_steps=10, start="episode_end", **LIVE_GOEXPLORE))
     check_equal(config)

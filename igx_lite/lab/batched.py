@@ -12,9 +12,10 @@ metrics and optimisers. What costs the same for every seed runs once, for all of
 - the fixed prey (the evader, a frozen prey) acts for every game at once.
 
 What differs from seed to seed stays per seed, by the reference's own code: the episode's end (coverage,
-archives, the exploration phase, played by each seed's explorer in its own game with its own policy), and
-an update that falls due for some seeds only (they reach the warm-up apart when exploration phases differ
-in length).
+archives), each seed's choice of a cell and its return there, its exploration actions (from its own
+generator), each seed's gradient step, and an update that falls due for some seeds only (they reach the
+warm-up apart when exploration phases differ in length). The exploration phases' steps run in lockstep
+too, in one batched game; a phase that ends early leaves the others going.
 
 Each seed's results equal a single run's bit for bit: metrics (but wall time), test, exploration summary,
 step counts, weights (``tests/test_batched.py``; on committed runs, ``python -m igx_lite recheck --batch-seeds``).
@@ -29,9 +30,9 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from igx_lite.env import CATCH_REWARD, ConfigError
+from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError
 from igx_lite.evader import FrozenPolicy, evader_actions
-from igx_lite.goexplore import inside_arena
+from igx_lite.goexplore import CellEntry, inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
 from igx_lite.train import Trainer
@@ -109,6 +110,8 @@ class BatchTrainer:
         self.learner = BatchedMADDPG([t.learner for t in trainers])
         self.curiosity = BatchedICM([t.curiosity for t in trainers]) if trainers[0].curiosity is not None else None
         self.game = BatchedTagGame(self.config.game, S)
+        if trainers[0].explorer is not None:  # the exploration phases' games: no step limit, as GoExplore's own
+            self._explore_game = BatchedTagGame(trainers[0].explorer.game.config, S)
         self._fixed = {i: shared_rule([f[i] for f in self.learner.fixed]) for i in self.learner.fixed[0]}
         self._play_games: dict = {}  # (game config, games) -> BatchedTagGame, for evaluations and tests
 
@@ -230,12 +233,87 @@ class BatchTrainer:
             if keep:
                 returns.append(total)
                 snapshots.append([game.snapshot(s) for s in range(self.n_seeds)])
-        out = []
-        for s, t in enumerate(trainers):
-            out.append(t.end_episode(seeds[s], starts[s], total[s], [p[s] for p in positions], [x[s] for x in actions],
-                                     [r[s] for r in step_rewards], [r[s] for r in returns], [x[s] for x in snapshots],
-                                     end=game.snapshot(s)))
-        return np.array(out)
+        # Trainer.end_episode for every seed: its archive first, then every seed's phase in lockstep, then the counts.
+        records = [t.archive_episode(seeds[s], [p[s] for p in positions], [x[s] for x in actions],
+                                     [r[s] for r in returns], [x[s] for x in snapshots]) for s, t in enumerate(trainers)]
+        phases = (self.explore_phases([game.snapshot(s) for s in range(self.n_seeds)]) if first.explorer is not None
+                  else [None] * self.n_seeds)
+        for s, (t, (pos, act)) in enumerate(zip(trainers, records)):
+            t.count_phase(seeds[s], starts[s], pos, act, [r[s] for r in step_rewards], phases[s])
+        return total
+
+    def explore_phases(self, ends: list) -> list[dict]:
+        """Every seed's ``GoExplore.explore`` (``ends``: where each seed's episode ended), their steps in lockstep
+        in one batched game. A seed's explorer chooses its cell and returns to it in its own game, draws its
+        actions from its own generator and adds to its own archive, as the reference does; a phase that ends
+        early (its driver left the arena) leaves the others going."""
+        trainers, S, A = self.trainers, self.n_seeds, self.game.n_agents
+        explorers = [t.explorer for t in trainers]
+        cfg = explorers[0].config
+        phases, live, states = [None] * S, {}, {}
+        for s, (t, x) in enumerate(zip(trainers, explorers)):
+            agent = x.driver()
+            x.phases += 1
+            if x.keeps_archive:
+                archive = x.archives[agent]
+                if len(archive) == 0:
+                    phases[s] = {"agent": agent, "steps": 0}
+                    continue
+                cell = archive.select(x.rng, cfg.selection_power)
+                entry = archive.entries[cell]
+                x.go(entry)
+            else:
+                cell = None
+                entry = CellEntry(0, np.zeros((0, A), np.int8), np.zeros(A), ends[s], t.episode)
+                x.game.restore(ends[s])
+            states[s] = x.game.snapshot()
+            live[s] = {"agent": agent, "cell": cell, "entry": entry, "positions": [x.game.pos.copy()],
+                       "returns": [entry.returns], "snapshots": [entry.snapshot], "actions": [], "rewards": [],
+                       "a": x.rng.integers(0, N_ACTIONS, A)}
+
+        def finish(s: int) -> None:
+            phase, x = live.pop(s), explorers[s]
+            entry = phase["entry"]
+            if x.keeps_archive:
+                actions = np.concatenate([entry.actions, np.array(phase["actions"], dtype=entry.actions.dtype)])
+                x.add_trajectory(entry.seed, actions, np.array(phase["positions"]), np.array(phase["returns"]),
+                                 phase["snapshots"], trainers[s].episode, start=entry.length)
+            phases[s] = {"agent": phase["agent"], "cell": phase["cell"], "steps": len(phase["actions"]),
+                         "start": entry.length, "positions": np.array(phase["positions"]),
+                         "rewards": np.array(phase["rewards"])}
+
+        if not live:
+            return phases
+        game = self._explore_game
+        obs = game.load(states)
+        uses_policy = cfg.explore_policy in ("policy", "driver_random")
+        for _ in range(cfg.explore_steps):
+            if not live:
+                break
+            logits = self.learner.logits(obs) if uses_policy else None
+            actions = np.zeros((S, A), dtype=np.int64)  # the games of seeds without a phase step idly
+            for s, phase in live.items():
+                learner = trainers[s].learner
+                phase["a"] = explorers[s].explore_actions(
+                    obs[s], phase["a"], _WithLogits(learner, logits[s]) if uses_policy else learner, driver=phase["agent"])
+                actions[s] = phase["a"]
+            next_obs, rewards, _ = game.step(actions)
+            ended = []
+            for s, phase in live.items():
+                trainers[s].buffer.add(obs[s], phase["a"], rewards[s], next_obs[s])
+                phase["actions"].append(phase["a"])
+                phase["rewards"].append(rewards[s])
+                phase["positions"].append(game.pos[s].copy())
+                phase["returns"].append(phase["returns"][-1] + rewards[s])
+                phase["snapshots"].append(game.snapshot(s))
+                if cfg.arena_only and not inside_arena(game.pos[s, phase["agent"]]):
+                    ended.append(s)  # the driver left the game: its phase ends here
+            for s in ended:
+                finish(s)
+            obs = next_obs
+        for s in list(live):
+            finish(s)
+        return phases
 
     # -- the loop, as Trainer.train -------------------------------------------------------------
     def train(self, on_checkpoint=None, progress: bool = True) -> None:
@@ -278,6 +356,16 @@ class BatchTrainer:
         game = cfg.game if cfg.test_view_radius == "train" else replace(cfg.game, view_radius=cfg.test_view_radius)
         returns = self.play_greedy(range(TEST_SEED, TEST_SEED + cfg.test_episodes), game)
         return [t.test(returns=r) for t, r in zip(self.trainers, returns)]
+
+
+class _WithLogits:
+    """A seed's MADDPG whose next ``act`` uses logits already computed for every seed at once."""
+
+    def __init__(self, learner, logits: np.ndarray) -> None:
+        self.learner, self.logits = learner, logits
+
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        return self.learner.act(obs, rng, logits=self.logits)
 
 
 def numpy_forward_games(stack, obs: np.ndarray) -> np.ndarray:

@@ -31,7 +31,8 @@ class BatchedTagGame:
         self.vel = np.zeros((n, A, 2))
         self._rel = np.zeros((n, A, E, 2))
         self.rngs = [np.random.default_rng() for _ in range(n)]
-        self.t = 0
+        self.t = 0  # steps since the reset, every game's (lockstep)
+        self.ts = np.zeros(n, dtype=np.int64)  # each game's own step count (games loaded from snapshots differ)
         self._max_speed = np.broadcast_to(ref.max_speed, (n, A))
 
     def reset(self, seeds) -> np.ndarray:
@@ -45,6 +46,18 @@ class BatchedTagGame:
             self.pos[k, A:] = rng.uniform(-0.9, 0.9, (self.n_entities - A, 2))  # LANDMARK_SPAWN
         self.vel[:] = 0.0
         self.t = 0
+        self.ts[:] = 0
+        self._update_geometry()
+        return self.observe()
+
+    def load(self, states: dict) -> np.ndarray:
+        """Put game k into ``states[k]`` (a snapshot, as ``TagGame.restore``) for every k given; the
+        observations (N, A, D)."""
+        for k, state in states.items():
+            self.pos[k] = state.pos
+            self.vel[k] = state.vel
+            self.ts[k] = state.t
+            self.rngs[k].bit_generator.state = state.rng
         self._update_geometry()
         return self.observe()
 
@@ -61,6 +74,7 @@ class BatchedTagGame:
             raise ValueError(f"actions must be ({self.n}, {self.n_agents}) integers in 0..{N_ACTIONS - 1}; got {a!r}")
         self._move(MOVES[a] * self.ref.accel)
         self.t += 1
+        self.ts += 1
         return self.observe(), self.rewards(), self.done
 
     def _update_geometry(self) -> None:
@@ -111,4 +125,4 @@ class BatchedTagGame:
 
     def snapshot(self, k: int) -> GameState:
         """Game k's state, as ``TagGame.snapshot``."""
-        return GameState(self.pos[k].copy(), self.vel[k].copy(), self.t, self.rngs[k].bit_generator.state)
+        return GameState(self.pos[k].copy(), self.vel[k].copy(), int(self.ts[k]), self.rngs[k].bit_generator.state)
