@@ -172,7 +172,7 @@ def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: 
     duration = f"{left / 60:.0f} minutes" if left < 7200 else f"{left / 3600:.1f} hours"
     print(f"experiment {name[3:]}: {len(specs)} runs ({len(arms)} arms x {seeds} seeds{seeds_named}), {todo} to train: "
           f"about {duration} on {workers} worker{'s' * (workers != 1)}"
-          + ("" if batch_seeds == 1 or not todo else " one run per process, about half that in seed batches")
+          + ("" if batch_seeds == 1 or not todo else " as single runs (about half that in seed batches)")
           + ("" if not todo else "; stop at will, it resumes run by run"))
     start = time.perf_counter()
     with folder_lock(folder, f"reproduce {name}"):  # one sweep writes this folder at a time
