@@ -156,8 +156,39 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
 
     out = Path(out)
     specs = exp4_specs(out, seeds, smoke)
-    return run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress,
-                    batch_seeds=batch_seeds)
+    record = run_arms("exp4", specs, ARMS, PRIMARY, SECONDARY, out / "exp4", seeds, smoke, workers, executor, progress,
+                      batch_seeds=batch_seeds)
+    write_exp4_recordings(out / "exp4")
+    return record
+
+
+RECORDED_ARMS = ("maddpg", "ge_live")
+"""The arms whose predators the recordings show: plain MADDPG and Go-Explore (live), the primary comparison."""
+RECORDED_SEED, RECORDED_EPISODES = 0, 10
+"""Seed 0 of each arm (a run that keeps its model.pt), on the first 10 test seeds, the same for both."""
+
+
+def write_exp4_recordings(folder: Path) -> list[Path]:
+    """Test episodes of each RECORDED_ARMS arm's trained predators against the frozen prey, on the same test
+    seeds (``folder/recordings/<arm>.rrd``): open both in one viewer to compare them episode by episode.
+    Arms whose seed RECORDED_SEED keeps no model.pt are left out; a recording already there is kept (rerun
+    stamps each file it writes, so writing it again would change the committed bytes, not what they show):
+    delete it to write it again."""
+    from igx_lite.lab.run_folder import MODEL, load_model
+    from igx_lite.rollout import play_episode
+    from igx_lite.train_config import TEST_SEED
+    from igx_lite.viz.recording import write_episodes
+
+    written = []
+    for arm in RECORDED_ARMS:
+        run, path = folder / arm / f"seed_{RECORDED_SEED}", folder / "recordings" / f"{arm}.rrd"
+        if not (run / MODEL).exists() or path.exists():
+            continue
+        trainer = load_model(run)
+        game = trainer.eval_game
+        traces = [play_episode(game, trainer.learner.act, s) for s in range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)]
+        written.append(write_episodes(path, game.scene(), traces, recording_id=f"exp4/{arm}"))
+    return written
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
