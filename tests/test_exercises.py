@@ -355,3 +355,32 @@ def test_the_notebook_07_checks_accept_the_references_and_name_the_usual_mistake
 
     fails(lambda f: reading.check_iqm(f, DATA), library, "it calls igx_lite.experiments.statistics.iqm")
     assert reading.check_welch_p(lambda a, b: float(stats.ttest_ind(a, b, equal_var=False).pvalue), DATA)
+
+
+def test_a_failed_check_shows_its_message_not_the_checkers_source_in_a_notebook():
+    """In a kernel, as a student runs a check cell: the error output is the verdict alone, no traceback through
+    the checker (whose source holds the answer); an error inside the student's own function keeps its traceback."""
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    cells = [
+        "from igx_lite.course import exercises\n"
+        "def critic_target(learner, rewards, next_obs):\n"
+        "    return rewards.T * 0\n"
+        "exercises.check_critic_target(critic_target)",
+        "def critic_target(learner, rewards, next_obs):\n"
+        "    return undefined_name\n"
+        "exercises.check_critic_target(critic_target)",
+    ]
+    outputs = []
+    for source in cells:
+        nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)])
+        with pytest.raises(CellExecutionError):
+            NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+        [error] = [o for o in nb.cells[0].outputs if o.output_type == "error"]
+        outputs.append(error)
+    verdict, crash = outputs
+    assert verdict.ename == "CheckFailed" and verdict.traceback == [f"check failed: {verdict.evalue}"]
+    assert "wrong value" in verdict.evalue and not any("exercise_tools" in line for line in verdict.traceback)
+    assert crash.ename == "NameError" and any("undefined_name" in line for line in crash.traceback)

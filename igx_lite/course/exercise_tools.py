@@ -98,6 +98,16 @@ def goexplore_fixture(config: GoExploreConfig = GoExploreConfig(explore_steps=EX
 
 
 # -- reporting ----------------------------------------------------------------------------
+class CheckFailed(AssertionError):
+    """A check's verdict on the student's function: wrong, and why. In a notebook it shows as its message
+    alone, not as a traceback through the checker's source (IPython renders an exception with
+    ``_render_traceback_`` by it), so the check's own code, and the answer in it, stay out of view. An error
+    raised inside the student's own function is not one: it keeps its traceback, which is the student's code."""
+
+    def _render_traceback_(self) -> list[str]:
+        return [f"check failed: {self}"]
+
+
 NOT_WRITTEN = object()
 """What :func:`call` returns while the student's function is still the stub."""
 
@@ -114,15 +124,15 @@ def call(name: str, fn, *args):
 def expect_tensor(name: str, got, shape: tuple, axes: str) -> None:
     """Raise unless ``got`` is a finite tensor of ``shape``; ``axes`` says what its dimensions are."""
     if not isinstance(got, torch.Tensor):
-        raise AssertionError(f"{name}: wrong type: expected a torch.Tensor of shape {shape} ({axes}), "
+        raise CheckFailed(f"{name}: wrong type: expected a torch.Tensor of shape {shape} ({axes}), "
                              f"got {type(got).__name__}")
     if tuple(got.shape) != tuple(shape):
         hint = ""
         if tuple(got.shape) == tuple(shape)[::-1]:
             hint = " (transposed? the expected layout is " + axes + ")"
-        raise AssertionError(f"{name}: wrong shape: expected {tuple(shape)} ({axes}), got {tuple(got.shape)}{hint}")
+        raise CheckFailed(f"{name}: wrong shape: expected {tuple(shape)} ({axes}), got {tuple(got.shape)}{hint}")
     if not torch.isfinite(got).all():
-        raise AssertionError(f"{name}: wrong value: it holds NaN or infinite entries")
+        raise CheckFailed(f"{name}: wrong value: it holds NaN or infinite entries")
 
 
 def close(got: torch.Tensor, expected: torch.Tensor) -> bool:
@@ -158,14 +168,14 @@ def compare(name: str, got: torch.Tensor, expected: torch.Tensor, axes: tuple[st
         if close(got, alternative):
             message += f".\n  Likely cause: {cause}"
             break
-    raise AssertionError(message)
+    raise CheckFailed(message)
 
 
 REFERENCE = "igx_lite.course.solutions"
 """The module of the reference solutions: a check of one of them says so."""
 
 
-class ShortcutError(AssertionError):
+class ShortcutError(CheckFailed):
     """The student's function called the library's own answer to the exercise."""
 
 
@@ -187,7 +197,7 @@ def on_second(name: str, check, what: str) -> None:
     except ShortcutError:
         raise
     except AssertionError as error:
-        raise AssertionError(f"{error}\n  This failed on a second configuration ({what}) after passing on the "
+        raise CheckFailed(f"{error}\n  This failed on a second configuration ({what}) after passing on the "
                              "defaults: is a default (a discount, a weight, a power, a length, a batch size) written "
                              "in as a number instead of read from the config or the inputs?") from None
 

@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from igx_lite.course.exercise_tools import (ATOL, NAMES, NOT_WRITTEN, PHASES, RTOL, SECOND_BATCH, SECOND_GOEXPLORE,
-                                            SECOND_ICM, SECOND_MADDPG, agents_reached, blocked, call, compare, correct,
+                                            SECOND_ICM, SECOND_MADDPG, CheckFailed, agents_reached, blocked, call, compare, correct,
                                             expect_tensor, goexplore_fixture, grad_gap, grad_scale, icm_fixture,
                                             maddpg_fixture, on_second, reach, with_generator)
 from igx_lite.env import N_ACTIONS
@@ -66,7 +66,7 @@ def _critic_target(critic_target, fixture):
     expected = with_generator(learner, state, learner.critic_targets, rewards, next_obs)
     expect_tensor(name, got, expected.shape, "(n_agents, B): one row of targets per agent")
     if got.requires_grad:
-        raise AssertionError(f"{name}: it carries a gradient: the target y is a constant in the critic's loss; "
+        raise CheckFailed(f"{name}: it carries a gradient: the target y is a constant in the critic's loss; "
                              "compute it under torch.no_grad()")
 
     def variant(**changes):  # the library's target computed with a mistake put in
@@ -127,7 +127,7 @@ def _critic_loss(critic_loss, fixture):
                               "each critic learns from its own agent's loss alone")
         gap = grad_gap(got_grads, expected_grads, i)
         if gap > ATOL + RTOL * grad_scale(expected_grads, i):
-            raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s critic gradient differs from "
+            raise CheckFailed(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s critic gradient differs from "
                                  f"the library's by up to {gap:.4g} (is the target y a constant?)")
 
 
@@ -135,11 +135,11 @@ def check_reaches_its_own(name: str, i: int, grads, network: str, if_missing: st
     """Agent i's loss must send gradient into agent i's ``network`` ("critic" or "actor") and no other agent's."""
     reached = agents_reached(grads)
     if i not in reached:
-        raise AssertionError(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
+        raise CheckFailed(f"{name}: gradient missing: agent {i} ({NAMES[i]})'s loss sends no gradient into "
                              f"its {network} ({if_missing})")
     if reached != [i]:
         others = ", ".join(NAMES[j] for j in reached if j != i)
-        raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the {network}s of "
+        raise CheckFailed(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s loss reaches the {network}s of "
                              f"{others}; {if_others}")
 
 
@@ -164,7 +164,7 @@ def _actor_loss(actor_loss, fixture):
     if got is NOT_WRITTEN:
         return NOT_WRITTEN
     if [p.requires_grad for p in mine.critics.parameters()] != frozen:
-        raise AssertionError(f"{name}: the function left learner.critics with requires_grad changed; "
+        raise CheckFailed(f"{name}: the function left learner.critics with requires_grad changed; "
                              "MADDPG.update freezes the critics itself around the actor step")
     expected = with_generator(learner, state, learner.actor_loss, obs, onehot)
     expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent")
@@ -195,7 +195,7 @@ def _actor_loss(actor_loss, fixture):
                          "there and never reaches the policy. Agent i's own action must be the "
                          "straight-through sample gumbel_softmax(logits_i, learner.generator): a hard one-hot "
                          "(gumbel_max_onehot, argmax) or the buffer's action blocks the gradient.")
-            raise AssertionError(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s actor gradient differs from "
+            raise CheckFailed(f"{name}: gradient wrong: agent {i} ({NAMES[i]})'s actor gradient differs from "
                                  f"the library's by up to {gap:.4g}.{cause}")
 
 
@@ -224,7 +224,7 @@ def _intrinsic_reward(intrinsic_reward, fixture):
     expected = icm.intrinsic_reward(obs, actions, next_obs)
     expect_tensor(name, got, expected.shape, "(B, n_agents): one reward per transition and agent")
     if got.requires_grad:
-        raise AssertionError(f"{name}: it carries a gradient: a reward is a constant for the learner; "
+        raise CheckFailed(f"{name}: it carries a gradient: a reward is a constant for the learner; "
                              "compute it under torch.no_grad()")
     eta = icm.config.eta
     with torch.no_grad():
@@ -262,13 +262,13 @@ def _selection_weights(selection_weights, explorer):
         return NOT_WRITTEN
     cells, expected = archive.weights(power)
     if {c: e.chosen for c, e in mine.entries.items()} != {c: e.chosen for c, e in archive.entries.items()}:
-        raise AssertionError(f"{name}: it changed the archive's chosen counts; weights only read them "
+        raise CheckFailed(f"{name}: it changed the archive's chosen counts; weights only read them "
                              "(selecting a cell is what counts a choice)")
     if not (isinstance(got, (tuple, list)) and len(got) == 2):
-        raise AssertionError(f"{name}: wrong type: expected a pair (cells, probabilities), got {type(got).__name__}")
+        raise CheckFailed(f"{name}: wrong type: expected a pair (cells, probabilities), got {type(got).__name__}")
     got_cells, p = got
     if [tuple(c) for c in got_cells] != cells:
-        raise AssertionError(f"{name}: wrong cells: expected the archive's {len(cells)} cells in its own order, "
+        raise CheckFailed(f"{name}: wrong cells: expected the archive's {len(cells)} cells in its own order, "
                              "list(archive.entries)")
     p = torch.as_tensor(np.asarray(p, dtype=np.float64))
     expect_tensor(name, p, (len(cells),), "(n_cells,): one probability per cell")
@@ -290,7 +290,7 @@ def _selection_weights(selection_weights, explorer):
         ("every cell has the same weight: it must fall with the times chosen", normalised(torch.ones_like(chosen))),
     ]
     if not torch.isfinite(p).all():
-        raise AssertionError(f"{name}: wrong value: infinite or NaN probabilities (a cell never chosen has "
+        raise CheckFailed(f"{name}: wrong value: infinite or NaN probabilities (a cell never chosen has "
                              "chosen = 0: the weight is 1 / (chosen + 1) ** power)")
     compare(name, p, expected, ("cell",), hints)
 
@@ -308,7 +308,7 @@ def _compare_selection(name: str, got: GoExplore, expected: GoExplore) -> None:
                  if c in g.entries and g.entries[c].chosen != x.chosen]
         if moved:
             detail = "; ".join(f"cell {c} chosen {n_g} times, expected {n_e}" for c, n_e, n_g in moved[:3])
-            raise AssertionError(f"{name}: wrong selection in agent {i} ({NAMES[i]})'s archive: {detail}. Draw "
+            raise CheckFailed(f"{name}: wrong selection in agent {i} ({NAMES[i]})'s archive: {detail}. Draw "
                                  "the cell with explorer.rng.choice(len(cells), p=p), p from the weights "
                                  "1 / (chosen + 1) ** explorer.config.selection_power, and count the choice "
                                  "(entry.chosen += 1)")
@@ -319,7 +319,7 @@ def _compare_archives(name: str, got: GoExplore, expected: GoExplore) -> None:
         owner = f"agent {i} ({NAMES[i]})'s archive"
         missing, extra = set(e.entries) - set(g.entries), set(g.entries) - set(e.entries)
         if missing or extra:
-            raise AssertionError(f"{name}: wrong archive update in {owner}: {len(missing)} cells missing, "
+            raise CheckFailed(f"{name}: wrong archive update in {owner}: {len(missing)} cells missing, "
                                  f"{len(extra)} not expected (e.g. {sorted(missing or extra)[0]}); every frame of "
                                  "the phase must go to every agent's archive (explorer.add_trajectory, "
                                  "start=entry.length)")
@@ -327,15 +327,15 @@ def _compare_archives(name: str, got: GoExplore, expected: GoExplore) -> None:
             y = g.entries[c]
             for field in ("seed", "length", "seen", "found"):
                 if getattr(y, field) != getattr(x, field):
-                    raise AssertionError(f"{name}: wrong archive update in {owner}: cell {c} has {field} "
+                    raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} has {field} "
                                          f"{getattr(y, field)}, expected {getattr(x, field)} (the way to a new "
                                          "cell is the chosen cell's way plus the phase's actions)")
             if not np.array_equal(y.actions, x.actions) or not np.allclose(y.returns, x.returns):
-                raise AssertionError(f"{name}: wrong archive update in {owner}: cell {c} stores another way "
+                raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} stores another way "
                                      "(actions from the reset, or returns along it)")
             if y.snapshot.t != x.snapshot.t or not (np.allclose(y.snapshot.pos, x.snapshot.pos)
                                                     and np.allclose(y.snapshot.vel, x.snapshot.vel)):
-                raise AssertionError(f"{name}: wrong archive update in {owner}: cell {c} stores another snapshot "
+                raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} stores another snapshot "
                                      "(the game after each step of the phase: explorer.game.snapshot(), taken after "
                                      "the step)")
 
@@ -381,18 +381,18 @@ def _explore_phase(explore_phase, start: GoExplore):
         driver_e, driver_g = _driver(before_e, expected), _driver(before_g, got)
         if driver_g != driver_e:
             which = "no archive, or several," if driver_g is None else f"agent {driver_g} ({NAMES[driver_g]})'s archive"
-            raise AssertionError(f"{name}: phase {k}: the cell was chosen from {which}, expected agent {driver_e} "
+            raise CheckFailed(f"{name}: phase {k}: the cell was chosen from {which}, expected agent {driver_e} "
                                  f"({NAMES[driver_e]})'s: choose the driver with explorer.driver() first, then count "
                                  "the phase (explorer.phases += 1)")
         if got.phases != expected.phases:
-            raise AssertionError(f"{name}: phase {k}: explorer.phases is {got.phases}, expected {expected.phases}: "
+            raise CheckFailed(f"{name}: phase {k}: explorer.phases is {got.phases}, expected {expected.phases}: "
                                  "count each phase (explorer.phases += 1) right after choosing its driver")
         try:
             _compare_selection(name, got, expected)
         except AssertionError as error:
-            raise AssertionError(f"{name}: phase {k}: " + str(error)[len(name) + 2:]) from None
+            raise CheckFailed(f"{name}: phase {k}: " + str(error)[len(name) + 2:]) from None
         if len(buffer_g) != len(buffer_e):
-            raise AssertionError(f"{name}: phase {k}: the buffer holds {len(buffer_g)} transitions, expected "
+            raise CheckFailed(f"{name}: phase {k}: the buffer holds {len(buffer_g)} transitions, expected "
                                  f"{len(buffer_e)} ({steps} per phase: buffer.add every step)")
         rows_g, rows_e = _buffer_rows(buffer_g), _buffer_rows(buffer_e)
         first = {}
@@ -409,11 +409,11 @@ def _explore_phase(explore_phase, start: GoExplore):
                 "actions": "draw the first previous action with explorer.rng.integers(0, N_ACTIONS, n_agents), "
                            "then each step's with explorer.explore_actions(obs, previous, None)",
             }.get(field, "store (obs, a, r, next_obs) of each step, in order")
-            raise AssertionError(f"{name}: phase {k}, step {step}: the stored {field} differ from the "
+            raise CheckFailed(f"{name}: phase {k}, step {step}: the stored {field} differ from the "
                                  f"library's. Likely cause: {cause}")
         _compare_archives(name, got, expected)
     if got.rng.bit_generator.state != expected.rng.bit_generator.state:
-        raise AssertionError(f"{name}: the explorer's rng drew a different number of values than the library's "
+        raise CheckFailed(f"{name}: the explorer's rng drew a different number of values than the library's "
                              "(one choice of the cell, one first previous action, then explore_actions each step)")
     return None
 

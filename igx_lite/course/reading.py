@@ -13,7 +13,7 @@ from unittest import mock
 import numpy as np
 from scipy import stats
 
-from igx_lite.course.exercise_tools import NOT_WRITTEN, ShortcutError, call, correct
+from igx_lite.course.exercise_tools import NOT_WRITTEN, CheckFailed, ShortcutError, call, correct
 from igx_lite.experiments import statistics
 from igx_lite.experiments.exp4 import ARMS
 
@@ -55,10 +55,10 @@ def check_welch_p(welch_p, data) -> bool:
              stats.ttest_ind(x, y, equal_var=False, alternative="greater").pvalue),
         ]
         if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
-            raise AssertionError(f"{name}: wrong type: expected one finite number, got {got!r}")
+            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
         if not np.isclose(got, expected, rtol=1e-6, atol=1e-12):
             cause = next((c for c, h in hints if np.isclose(got, h, rtol=1e-6, atol=1e-12)), None)
-            raise AssertionError(f"{name}: wrong value for {a} against {b} ({len(x)} and {len(y)} seeds): got {got:.6g}, "
+            raise CheckFailed(f"{name}: wrong value for {a} against {b} ({len(x)} and {len(y)} seeds): got {got:.6g}, "
                                  f"expected {expected:.6g}" + (f".\n  Likely cause: {cause}" if cause else ""))
     return correct(name, f"Welch's p matches the kit's on experiment 4's committed runs, {len(pairs)} pairs of arms",
                    welch_p)
@@ -82,10 +82,10 @@ def check_iqm(iqm, data) -> bool:
                  ("this is the median: the IQM is the mean of the middle half", float(np.median(x))),
                  ("the middle half must be of the *sorted* values", np.asarray(values, dtype=float)[q: len(x) - q].mean())]
         if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
-            raise AssertionError(f"{name}: wrong type: expected one finite number, got {got!r}")
+            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
         if not np.isclose(got, expected, rtol=1e-9, atol=1e-12):
             cause = next((c for c, h in hints if np.isclose(got, h, rtol=1e-9)), None)
-            raise AssertionError(f"{name}: wrong value for {label} ({len(x)} seeds): got {got:.6g}, expected "
+            raise CheckFailed(f"{name}: wrong value for {label} ({len(x)} seeds): got {got:.6g}, expected "
                                  f"{expected:.6g} (scipy.stats.trim_mean(values, 0.25))"
                                  + (f".\n  Likely cause: {cause}" if cause else ""))
     return correct(name, f"the IQM matches the kit's on {len(groups)} groups of experiment 4's seeds", iqm)
