@@ -180,3 +180,45 @@ def test_batch_seeds_option_says_what_it_takes(capsys):
     with pytest.raises(SystemExit):
         main(["reproduce", "exp4", "--smoke", "--batch-seeds", "many"])
     assert "expected auto or an integer in 1..1000, got 'many'" in capsys.readouterr().err
+
+
+def test_runs_resumed_at_different_episodes_catch_up_and_train_together(tmp_path, monkeypatch):
+    """A kill between two seeds' checkpoint saves leaves them at different episodes: the one behind trains
+    alone until it reaches the other, then both go on as one batch, and each folder is a single run's."""
+    import shutil
+
+    from igx_lite.lab import batched
+    from igx_lite.lab.recheck import compare_runs, reproduced
+    from igx_lite.lab.run_folder import CHECKPOINT, train_batch, train_run
+
+    configs = [small_run("icm", seed=s) for s in (1, 2)]
+    for c in configs:
+        train_run(c, tmp_path / "single" / f"seed_{c.seed}", progress=False)
+    outs = [tmp_path / "batch" / f"seed_{c.seed}" for c in configs]
+    original = batched.BatchTrainer.run_episode
+    seen = []
+
+    def dies_at(episode):
+        def run_episode(self):
+            if self.episode == episode:
+                raise KeyboardInterrupt("killed")
+            seen.append((self.episode, [t.config.seed for t in self.trainers]))
+            return original(self)
+        return run_episode
+
+    monkeypatch.setattr(batched.BatchTrainer, "run_episode", dies_at(3))
+    with pytest.raises(KeyboardInterrupt):
+        train_batch(configs, outs, progress=False)
+    shutil.copy(outs[0] / CHECKPOINT, tmp_path / "seed_1_at_2.pt")  # seed 1 as it stood at episode 2
+    monkeypatch.setattr(batched.BatchTrainer, "run_episode", dies_at(5))
+    with pytest.raises(KeyboardInterrupt):
+        train_batch(configs, outs, progress=False)
+    shutil.copy(tmp_path / "seed_1_at_2.pt", outs[0] / CHECKPOINT)  # seed 1 at 2, seed 2 at 4
+    monkeypatch.setattr(batched.BatchTrainer, "run_episode", dies_at(None))
+    seen.clear()
+    summaries = train_batch(configs, outs, progress=False)
+    assert seen == [(2, [1]), (3, [1]), (4, [1, 2]), (5, [1, 2])], seen
+    assert [s["resumed_at_episode"] for s in summaries] == [2, 4]
+    for c, o in zip(configs, outs):
+        result = compare_runs(tmp_path / "single" / f"seed_{c.seed}", o)
+        assert reproduced(result), result

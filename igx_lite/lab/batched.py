@@ -316,15 +316,17 @@ class BatchTrainer:
         return phases
 
     # -- the loop, as Trainer.train -------------------------------------------------------------
-    def train(self, on_checkpoint=None, progress: bool = True) -> None:
-        """Train every seed to ``config.episodes``; ``on_checkpoint(trainer)`` for each seed's trainer every
-        ``checkpoint_every`` episodes and at the end. Wall time is shared: each seed is charged 1/S of it."""
+    def train(self, on_checkpoint=None, progress: bool = True, until: int | None = None) -> None:
+        """Train every seed to ``config.episodes`` (or to episode ``until``); ``on_checkpoint(trainer)`` for each
+        seed's trainer every ``checkpoint_every`` episodes and at the end. Wall time is shared: each seed is
+        charged 1/S of it."""
         cfg, S = self.config, self.n_seeds
         seeds = ",".join(str(t.config.seed) for t in self.trainers)
-        bar = tqdm(total=cfg.episodes, initial=self.episode, desc=f"{cfg.method} seeds {seeds}", unit="ep",
+        end = cfg.episodes if until is None else min(until, cfg.episodes)
+        bar = tqdm(total=end, initial=self.episode, desc=f"{cfg.method} seeds {seeds}", unit="ep",
                    disable=not progress, dynamic_ncols=True)
         with bar:
-            while self.episode < cfg.episodes:
+            while self.episode < end:
                 start = time.perf_counter()
                 returns = self.run_episode()
                 for t, r in zip(self.trainers, returns):

@@ -180,9 +180,9 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
                 command: list[str] | str | None = None, commands: list | None = None) -> list[dict]:
     """Train (or resume) the runs ``configs[k]`` into ``outs[k]`` as seed batches (:mod:`igx_lite.lab.batched`),
     holding every folder's lock; each folder ends exactly as :func:`train_run` leaves it (``command``: the
-    provenance's command of every run, or ``commands``: one per run). Runs resume from
-    their own checkpoints; runs whose checkpoints stand at different episodes (a kill between two seeds'
-    saves) train as separate batches. Returns the summaries, in order."""
+    provenance's command of every run, or ``commands``: one per run). Runs resume from their own checkpoints;
+    where those stand at different episodes (a kill between two seeds' saves), the runs behind train first, as a
+    batch of their own, until they reach the next ones, which then join them. Returns the summaries, in order."""
     check_batch(configs)
     check_batch_fits(configs[0], len(configs))
     outs = [Path(o) for o in outs]
@@ -203,18 +203,23 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
             trainer = Trainer.resume(config, checkpoint) if checkpoint.exists() else Trainer(config)
             groups.setdefault(trainer.episode, []).append(trainer)
             folders[id(trainer)] = out
-        for resumed_at, trainers in sorted(groups.items()):
+        def save(t: Trainer) -> None:
+            save_checkpoint(folders[id(t)] / CHECKPOINT, detached(t.state_dict()))
+            write_metrics(folders[id(t)] / METRICS, t.metrics)
+
+        if groups:
+            trainers: list[Trainer] = []
+            episodes = sorted(groups)
+            resumed = {id(t): episode for episode in episodes for t in groups[episode]}
+            for k, episode in enumerate(episodes):
+                trainers += groups[episode]
+                until = episodes[k + 1] if k + 1 < len(episodes) else None
+                BatchTrainer(trainers).train(on_checkpoint=save, progress=progress, until=until)
             batch = BatchTrainer(trainers)
-
-            def save(t: Trainer) -> None:
-                save_checkpoint(folders[id(t)] / CHECKPOINT, detached(t.state_dict()))
-                write_metrics(folders[id(t)] / METRICS, t.metrics)
-
-            batch.train(on_checkpoint=save, progress=progress)
             for t, test in zip(trainers, batch.test()):
                 out = folders[id(t)]
-                finish_run(t, out, resumed_at, commands[id(out)] or "igx_lite.lab.run_folder.train_batch", test=test,
-                           batch=[x.config.seed for x in trainers])
+                finish_run(t, out, resumed[id(t)], commands[id(out)] or "igx_lite.lab.run_folder.train_batch",
+                           test=test, batch=sorted(x.config.seed for x in trainers))
     return [json.loads((out / SUMMARY).read_text()) for out in outs]
 
 
