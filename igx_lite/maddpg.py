@@ -145,13 +145,19 @@ class StackedMLP(nn.Module):
         numpy views that share memory with the parameters, so it always sees the latest
         weights (optimisers and load_state_dict update parameters in place).
         """
-        if not hasattr(self, "_views"):
-            self._views = [(w.detach().numpy(), b.detach().numpy()[:, 0]) for w, b in self.layers]
-        for k, (w, b) in enumerate(self._views):
+        views = self.numpy_views()
+        for k, (w, b) in enumerate(views):
             x = np.matmul(x[:, None, :], w)[:, 0] + b
-            if k < len(self._views) - 1:
+            if k < len(views) - 1:
                 x = np.maximum(x, 0.0)
         return x
+
+    def numpy_views(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each layer's weights (n, fan_in, fan_out) and biases (n, fan_out) as numpy arrays sharing memory with
+        the parameters (made once, kept)."""
+        if not hasattr(self, "_views"):
+            self._views = [(w.detach().numpy(), b.detach().numpy()[:, 0]) for w, b in self.layers]
+        return self._views
 
 
 def gumbel_noise(shape: torch.Size, generator: torch.Generator) -> torch.Tensor:

@@ -373,13 +373,11 @@ class _WithLogits:
 def numpy_forward_games(stack, obs: np.ndarray) -> np.ndarray:
     """Every seed's actors on G games at once: obs (S, G, A, D) -> logits (S, G, A, n), each one-row product
     the same as ``StackedMLP.numpy_forward``'s (numpy broadcasts the weights over the games)."""
-    if not hasattr(stack, "_views"):
-        stack._views = [(w.detach().numpy(), b.detach().numpy()[:, 0]) for w, b in stack.layers]
     S, G, A, _ = obs.shape
-    x = obs
-    for k, (w, b) in enumerate(stack._views):
+    x, views = obs, stack.numpy_views()
+    for k, (w, b) in enumerate(views):
         w = w.reshape(S, 1, A, *w.shape[1:])
         x = np.matmul(x[..., None, :], w)[..., 0, :] + b.reshape(S, 1, A, -1)
-        if k < len(stack._views) - 1:
+        if k < len(views) - 1:
             x = np.maximum(x, 0.0)
     return x

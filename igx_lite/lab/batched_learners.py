@@ -90,21 +90,6 @@ class BatchedMADDPG:
         S, A = self.n_seeds, self.n_agents
         return self.actors.numpy_forward(obs.reshape(S * A, -1)).reshape(S, A, -1)
 
-    def act(self, obs: np.ndarray, rngs: list[np.random.Generator] | None, active=None) -> np.ndarray:
-        """Joint actions (S, A) for observations (S, A, D): each seed as ``MADDPG.act`` with its own rng.
-
-        ``active``: the seeds that act (the others' rngs are left alone; their actions are zeros)."""
-        logits = self.logits(obs)
-        actions = np.zeros(logits.shape[:2], dtype=np.int64)
-        for s in range(self.n_seeds) if active is None else active:
-            row = logits[s]
-            if rngs is not None:
-                row = row - np.log(rngs[s].exponential(size=row.shape))
-            actions[s] = row.argmax(axis=1)
-            for i, rule in self.fixed[s].items():
-                actions[s, i] = rule(obs[s, i:i + 1])[0]
-        return actions
-
     # -- learning -----------------------------------------------------------
     def joint_view(self, obs: torch.Tensor) -> torch.Tensor:
         """(S, B, A, D) -> (S, B, sum(obs_dims))."""

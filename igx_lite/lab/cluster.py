@@ -309,45 +309,38 @@ class RayExecutor(Executor):
         checkpoints as they come back, its files once it finished (:func:`unpack`); the Future ends then,
         with the machine that ran it. A run whose worker or machine died is sent again from its latest
         checkpoint, ``retries`` times."""
-        job = pack(spec)  # a run that cannot travel is refused here, at once
-        future = Future()
-        future.set_running_or_notify_cancel()
-        self._futures.append(future)
-        threading.Thread(target=self._follow, args=(spec, job, future), daemon=True, name=f"run {spec.out}").start()
-        return future
+        return self._submit([spec], one=True)
 
     def submit_batch(self, specs: list) -> Future:
-        """Train ``specs`` (runs of one configuration, seeds apart) as one seed batch in one task: each run's
-        checkpoints come back into its folder as they are written, its files once the batch finished. The
-        Future ends with a list: the machine that ran it, once per run."""
-        job = pack_batch(specs)
+        """Train ``specs`` (runs of one configuration, seeds apart) as one seed batch in one task, as
+        :meth:`submit_run` trains one run; the Future ends with the machine that ran it, once per run."""
+        return self._submit(list(specs), one=False)
+
+    def _submit(self, specs: list, one: bool) -> Future:
+        pack_batch(specs)  # a run that cannot travel is refused here, at once
         future = Future()
         future.set_running_or_notify_cancel()
         self._futures.append(future)
-        threading.Thread(target=self._follow, args=(specs, job, future), daemon=True,
-                         name=f"batch {specs[0].out}").start()
+        threading.Thread(target=self._follow, args=(specs, one, future), daemon=True, name=f"run {specs[0].out}").start()
         return future
 
-    def _follow(self, spec, job: dict, future: Future) -> None:
-        """In a thread of the driver: follow the run (or batch: a list of specs) to its end; whatever happens,
-        its future ends too."""
+    def _follow(self, specs: list, one: bool, future: Future) -> None:
+        """In a thread of the driver: follow the task to its end; whatever happens, its future ends too."""
         try:
-            future.set_result(self._train(spec, job))
+            hosts = self._train(specs)
+            future.set_result(hosts[0] if one else hosts)
         except BaseException as err:
             future.set_exception(err)
 
-    def _train(self, spec, job: dict):
-        if isinstance(spec, list):
-            return self._train_batch(spec, job)
-        return self._train_one(spec, job)
-
-    def _train_batch(self, specs: list, job: dict) -> list[str]:
+    def _train(self, specs: list) -> list[str]:
         errors = self._ray.exceptions
         died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
-                errors.OutOfMemoryError)
+                errors.OutOfMemoryError)  # the worker process or its machine went away under the task
+        what = f"the run for {specs[0].out}" if len(specs) == 1 else f"the batch for {specs[0].out}"
         for attempt in range(self.retries + 1):
             if self._closing:
-                raise ClusterError(f"the batch for {specs[0].out} was not sent: the executor is shut down")
+                raise ClusterError(f"{what} was not sent: the executor is shut down")
+            job = pack_batch(specs)  # with the latest checkpoints that came back
             stream = self._stream.remote(train_elsewhere, job)
             self._refs.append(stream)
             try:
@@ -358,41 +351,12 @@ class RayExecutor(Executor):
                             unpack(spec, {"files": files, "host": item["host"]})
                         return [item["host"]] * len(specs)
                     keep_checkpoint(specs[item["run"]], item["checkpoint"])
-                raise ClusterError(f"the batch for {specs[0].out} ended on the cluster without sending its files")
-            except errors.RayTaskError as err:
-                raise err.cause from None
-            except died:
-                if attempt == self.retries:
-                    raise
-                job = pack_batch(specs)  # again, with the latest checkpoints that came back
-            except BaseException:
-                self._ray.cancel(stream, force=True)
-                raise
-        raise AssertionError("unreachable: the last attempt returns or raises")
-
-    def _train_one(self, spec, job: dict) -> str:
-        errors = self._ray.exceptions
-        died = (errors.WorkerCrashedError, errors.NodeDiedError, errors.LocalRayletDiedError, errors.ObjectLostError,
-                errors.OutOfMemoryError)  # the worker process or its machine went away under the run
-        for attempt in range(self.retries + 1):
-            if self._closing:
-                raise ClusterError(f"the run for {spec.out} was not sent: the executor is shut down")
-            stream = self._stream.remote(train_elsewhere, job)
-            self._refs.append(stream)
-            try:
-                for ref in stream:
-                    item = self._ray.get(ref)
-                    if "files" in item:
-                        unpack(spec, item)
-                        return item["host"]
-                    keep_checkpoint(spec, item["checkpoint"])
-                raise ClusterError(f"the run for {spec.out} ended on the cluster without sending its files")
+                raise ClusterError(f"{what} ended on the cluster without sending its files")
             except errors.RayTaskError as err:  # the run itself failed: its own error, as a local run raises it
                 raise err.cause from None
             except died:
                 if attempt == self.retries:
                     raise
-                job = pack(spec)  # again, with the latest checkpoint that came back
             except BaseException:  # e.g. another process holds the folder's lock: the run stops too
                 self._ray.cancel(stream, force=True)
                 raise

@@ -98,9 +98,11 @@ SIZED_BY = {
 """Which options size each piece of :func:`run_memory`: what a refusal names."""
 
 
-def check_fits(config, memory: int | None = None) -> None:
+def check_fits(config, memory: int | None = None, seeds: int = 1) -> None:
     """Refuse a run of ``config`` whose estimated memory exceeds MEMORY_SHARE of the machine's
-    (``memory`` bytes; default: this machine's), or whose threads exceed THREADS_PER_CORE per core."""
+    (``memory`` bytes; default: this machine's), or whose threads exceed THREADS_PER_CORE per core.
+    ``seeds``: a seed batch of that many runs (:mod:`igx_lite.lab.batched`: each keeps its own buffer and
+    networks), which needs that many runs' memory."""
     cores = os.cpu_count() or 1
     if config.threads > THREADS_PER_CORE * cores:
         raise ConfigError(f"threads = {config.threads} is not allowed: expected at most "
@@ -108,12 +110,13 @@ def check_fits(config, memory: int | None = None) -> None:
     memory = total_memory() if memory is None else memory
     if memory is None:
         return
-    parts = run_memory(config)
+    parts = {k: seeds * v for k, v in run_memory(config).items()}
     need, allowed = sum(parts.values()), int(MEMORY_SHARE * memory)
     if need > allowed:
         largest = max(parts, key=parts.get)
+        what = "this run" if seeds == 1 else f"this batch of {seeds} seeds (use a smaller --batch-seeds, or)"
         raise ConfigError(
-            f"this run needs about {_size(need)} of memory, more than the {_size(allowed)} it may use here "
+            f"{what} needs about {_size(need)} of memory, more than the {_size(allowed)} it may use here "
             f"({MEMORY_SHARE:.0%} of {_size(memory)}); its largest piece, the {largest} ({_size(parts[largest])}), "
             f"grows with {SIZED_BY[largest]}: lower them"
         )
@@ -128,18 +131,6 @@ def _size(n: int) -> str:
     if n // 1024 ** k >= 1024:
         return f"10^{len(str(n)) - 1} B"
     return f"{n / 1024 ** k:.3g} {units[k]}"
-
-
-def check_batch_fits(config, seeds: int, memory: int | None = None) -> None:
-    """Refuse a batch of ``seeds`` runs of ``config`` (:mod:`igx_lite.lab.batched`) that cannot fit: each seed
-    keeps its own buffer, networks and episode records, so a batch needs about ``seeds`` runs' memory."""
-    memory = memory if memory is not None else total_memory()
-    if memory is None:
-        return
-    need = seeds * sum(run_memory(config).values())
-    if need > MEMORY_SHARE * memory:
-        raise ConfigError(f"a batch of {seeds} seeds needs about {_size(need)}, more than {MEMORY_SHARE:.0%} of this "
-                          f"machine's {_size(memory)}: use a smaller --batch-seeds")
 
 
 def batch_seeds_for(config, runs: int, workers: int, memory: int | None = None, largest: int = 30) -> int:

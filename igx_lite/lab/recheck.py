@@ -48,23 +48,11 @@ def same_build(a: dict, b: dict) -> bool:
     return all(a[k] == b[k] for k in a if a[k] is not None and b[k] is not None)
 
 
-def same_record(a, b) -> bool:
-    """Equal, nested dicts and lists too, with NaN equal to NaN (a metric of an interval without an update is
-    NaN in both runs; Python's ``==`` calls two NaNs different)."""
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same_record(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same_record(x, y) for x, y in zip(a, b))
-    return a == b
-
-
 def first_difference(a: list[dict], b: list[dict]) -> dict | None:
     """The first metrics row (by episode) and field in which ``b`` departs from ``a``, or None."""
     for row_a, row_b in zip(a, b):
         for field in row_a:
-            if not same_record(row_a[field], row_b.get(field)):
+            if not same_values(row_a[field], row_b.get(field)):
                 return {"episode": row_a.get("episode"), "field": field, "committed": row_a[field],
                         "retrained": row_b.get(field)}
     if len(a) != len(b):
@@ -73,13 +61,16 @@ def first_difference(a: list[dict], b: list[dict]) -> dict | None:
 
 
 def same_values(a, b) -> bool:
-    """Two loaded checkpoints hold the same keys, values and tensors (bit for bit, dtype and shape)."""
+    """Equal, bit for bit: nested dicts and lists, tensors (dtype and shape too), numbers, with NaN equal to NaN
+    (a metric of an interval without an update is NaN in both runs; Python's ``==`` calls two NaNs different)."""
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same_values(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(same_values(x, y) for x, y in zip(a, b))
     if isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor):
         return a.dtype == b.dtype and a.shape == b.shape and torch.equal(a, b)
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
     return type(a) is type(b) and a == b
 
 
@@ -99,7 +90,7 @@ def compare_runs(committed: Path, retrained: Path) -> dict:
         "first_difference": first_difference(*rows),
         "endpoint": [s["test"].get(ENDPOINT) for s in (a, b)],
         "metrics": first_difference(*rows) is None,
-        "summary": all(same_record(a.get(k), b.get(k)) for k in SAME_KEYS),
+        "summary": all(same_values(a.get(k), b.get(k)) for k in SAME_KEYS),
         "model": same_values(*(torch.load(f / MODEL, weights_only=True) for f in (committed, retrained))) if kept else None,
     }
 

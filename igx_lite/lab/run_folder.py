@@ -27,7 +27,7 @@ from igx_lite.checkpoint import (CheckpointError, FileError, atomic_write_bytes,
 from igx_lite.diagnostics import intrinsic_ratio
 from igx_lite.lab.batched import BatchTrainer, check_batch, detached
 from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
-from igx_lite.lab.memory import check_batch_fits, check_fits
+from igx_lite.lab.memory import check_fits
 from igx_lite.lab.provenance import provenance
 from igx_lite.train import Trainer
 from igx_lite.train_config import TrainConfig
@@ -184,11 +184,11 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
     where those stand at different episodes (a kill between two seeds' saves), the runs behind train first, as a
     batch of their own, until they reach the next ones, which then join them. Returns the summaries, in order."""
     check_batch(configs)
-    check_batch_fits(configs[0], len(configs))
+    check_fits(configs[0], seeds=len(configs))
     outs = [Path(o) for o in outs]
     commands = {id(out): c for out, c in zip(outs, commands or [command] * len(configs))}
     for config, out in zip(configs, outs):
-        check_run_folder(config, out, resume=True if (out / CHECKPOINT).exists() or (out / SUMMARY).exists() else False)
+        check_run_folder(config, out, resume=(out / CHECKPOINT).exists() or (out / SUMMARY).exists())
     with contextlib.ExitStack() as locks:
         for out in outs:
             locks.enter_context(folder_lock(out, "run"))
