@@ -4,10 +4,12 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test; IGX_SOLVED=1 checks the reference solutions.
+# Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test. The committed notebooks are the instructor
+# edition (solutions in the exercise cells); `make student` writes the student edition into $(STUDENT).
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast notebooks readme lab reproduce bench clean
+.PHONY: venv test test-fast notebooks readme lab student reproduce bench clean
+STUDENT ?= student
 
 venv: $(STAMP)
 
@@ -18,7 +20,7 @@ $(STAMP): environment.txt pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	IGX_SMOKE=1 IGX_SOLVED=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
+	IGX_SMOKE=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
@@ -41,6 +43,11 @@ readme: $(STAMP)
 # As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks/ $(if $(filter 0,$(shell id -u)),--allow-root,)
+
+# The student edition (nbgrader generate_assignment): every solution replaced by `raise NotImplementedError`, the
+# check cells read-only, no outputs. tests/test_student_edition.py runs it with nothing filled in.
+student: $(STAMP)
+	$(BIN)/python -m igx_lite student --out $(STUDENT)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m igx_lite reproduce

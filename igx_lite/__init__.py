@@ -9,7 +9,7 @@ The method sits at the top of the package, the files a student reads in notebook
     lab/          running, keeping and checking runs: run folders, sweeps, clusters, the command line
     experiments/  the experiments, their statistics, tables, figures and verdicts
     viz/          recordings for the rerun viewer, and the palette
-    course/       the notebooks' exercises, their checks and reference solutions
+    course/       the notebooks' exercises, their checks and the student edition
 
 Which notebook teaches which module: the README's course table. The command line: ``python -m igx_lite --help``.
 """

@@ -1,12 +1,15 @@
-"""The exercise checks of notebooks 01-03: each accepts the reference solution and names typical mistakes."""
+"""The exercise checks of notebooks 01-03 and 07: each accepts the instructor edition's solution (run from the
+notebooks' solution cells) and names typical mistakes."""
 
 import numpy as np
 import pytest
 import torch
 from torch import nn
 
-from igx_lite.course import exercises, reading, solutions
+from igx_lite.course import editions, exercises, reading
 from igx_lite.maddpg import gumbel_max_onehot, gumbel_noise, gumbel_softmax
+
+solutions = editions.instructor_solutions()  # the solution cells of the committed notebooks
 
 
 def fails(check, wrong, *phrases):
@@ -24,7 +27,7 @@ def fails(check, wrong, *phrases):
     (exercises.check_selection_weights, solutions.selection_weights),
     (exercises.check_explore_phase, solutions.explore_phase),
 ])
-def test_every_check_accepts_its_reference_solution_and_reports_an_unwritten_stub(check, solution, capsys):
+def test_every_check_accepts_the_instructor_solution_and_reports_an_unwritten_stub(check, solution, capsys):
     assert check(solution) is True
     assert "correct" in capsys.readouterr().out
 
@@ -82,7 +85,7 @@ def test_a_critic_loss_summed_over_the_batch_or_without_gradient_is_named():
 
 # -- the actor loss ------------------------------------------------------------------------
 def _actor_loss_with(own_action, others_from_actors=False):
-    """The reference actor loss with agent i's own action (and optionally the others') made another way."""
+    """The solution actor loss with agent i's own action (and optionally the others') made another way."""
     def loss(learner, obs, onehot):
         A = learner.n_agents
         logits = learner.actors(obs.transpose(0, 1))
@@ -170,16 +173,17 @@ def test_selection_weights_without_the_square_root_or_unnormalised_are_named():
 
 
 def test_a_phase_that_selects_without_the_square_root_picks_another_cell():
-    original = solutions.selection_weights
+    namespace = solutions.explore_phase.__globals__  # notebook 03's, where the phase finds selection_weights
+    original = namespace["selection_weights"]
 
     def no_root(archive, power):
         return original(archive, 1.0)
 
-    solutions.selection_weights = no_root
+    namespace["selection_weights"] = no_root
     try:
         fails(exercises.check_explore_phase, solutions.explore_phase, "wrong selection", "chosen")
     finally:
-        solutions.selection_weights = original
+        namespace["selection_weights"] = original
 
 
 def test_a_phase_that_does_not_return_to_the_cell_or_count_the_phase_is_named():
@@ -200,18 +204,18 @@ def test_a_phase_that_does_not_return_to_the_cell_or_count_the_phase_is_named():
     fails(exercises.check_explore_phase, uncounted, "explorer.phases")
 
 
-# -- checks that test the student: a reference said to be one, defaults written in, shortcuts ---------------
-def test_a_reference_solution_is_said_to_be_the_reference_not_the_students_own(capsys):
+# -- checks that test the student: the instructor solution said to be one, defaults written in, shortcuts ---------------
+def test_the_instructor_solution_is_said_to_be_one_and_a_students_own_function_is_not(capsys):
     assert exercises.check_critic_target(solutions.critic_target) is True
     out = capsys.readouterr().out
-    assert "the REFERENCE solution (igx_lite.course.solutions.critic_target) is correct" in out
-    assert "Your own function was not checked" in out
+    assert "This is the instructor edition's solution" in out
 
-    def mine(learner, rewards, next_obs):  # the reference's steps, but the student's own function
+    def mine(learner, rewards, next_obs):  # the solution's steps, but the student's own function
         return solutions.critic_target(learner, rewards, next_obs)
 
     assert exercises.check_critic_target(mine) is True
-    assert capsys.readouterr().out.startswith("critic_target: correct (")
+    out = capsys.readouterr().out
+    assert out.startswith("critic_target: correct (") and "instructor" not in out
 
 
 def test_a_default_written_in_as_a_number_fails_on_the_second_configuration():
@@ -273,7 +277,7 @@ def test_a_phase_counted_before_its_driver_is_chosen_is_named_as_the_driver():
         explorer.phases += 1  # counted first: the driver chosen next is the next phase's
         driver = explorer.driver()
         explorer.phases -= 1
-        explorer.driver = lambda: driver  # the reference's steps from here on, with that driver
+        explorer.driver = lambda: driver  # the solution's steps from here on, with that driver
         try:
             return solutions.explore_phase(explorer, buffer, episode)
         finally:
@@ -331,11 +335,11 @@ def test_a_wrong_snapshot_in_the_archive_is_named_as_a_snapshot():
 DATA = __import__("igx_lite.lab.files", fromlist=["repository_root"]).repository_root() / "data"
 
 
-def test_the_notebook_07_checks_accept_the_references_and_name_the_usual_mistakes(capsys):
+def test_the_notebook_07_checks_accept_the_solutions_and_name_the_usual_mistakes(capsys):
     from scipy import stats
 
     assert reading.check_welch_p(solutions.welch_p, DATA) and reading.check_iqm(solutions.iqm, DATA)
-    assert capsys.readouterr().out.count("the REFERENCE solution") == 2
+    assert capsys.readouterr().out.count("This is the instructor edition's solution") == 2
 
     def stub(*args):
         raise NotImplementedError

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from igx_lite.course.editions import is_instructor_solution
 from igx_lite.env import N_ACTIONS, GameConfig, TagGame
 from igx_lite.goexplore import GoExplore, GoExploreConfig
 from igx_lite.icm import ICM, ICMConfig
@@ -171,10 +172,6 @@ def compare(name: str, got: torch.Tensor, expected: torch.Tensor, axes: tuple[st
     raise CheckFailed(message)
 
 
-REFERENCE = "igx_lite.course.solutions"
-"""The module of the reference solutions: a check of one of them says so."""
-
-
 class ShortcutError(CheckFailed):
     """The student's function called the library's own answer to the exercise."""
 
@@ -203,10 +200,10 @@ def on_second(name: str, check, what: str) -> None:
 
 
 def correct(name: str, what: str, fn=None) -> bool:
-    """Say that ``fn`` passed; loudly so when ``fn`` is a reference solution, not the student's own."""
-    if getattr(fn, "__module__", None) == REFERENCE:
-        print(f"{name}: the REFERENCE solution ({REFERENCE}.{name}) is correct ({what}). Your own function was "
-              "not checked: set SOLVED = False (and IGX_SOLVED unset) to check yours.")
+    """Say that ``fn`` passed; and say so when ``fn`` is the instructor edition's solution, not a student's."""
+    if fn is not None and is_instructor_solution(fn):
+        print(f"{name}: correct ({what}). This is the instructor edition's solution (between BEGIN and END "
+              "SOLUTION); `make student` writes the edition where you write it yourself.")
     else:
         print(f"{name}: correct ({what}).")
     return True

@@ -6,7 +6,8 @@ computation (:mod:`igx_lite.maddpg`, :mod:`igx_lite.icm`, :mod:`igx_lite.goexplo
 Every check runs the function twice, on the defaults and then on a second configuration (another gamma,
 logit penalty, eta, selection power, phase length and batch size), so that a default written in as a
 number fails; and the library method that *is* the answer (``MADDPG.critic_targets``, ``Archive.weights``,
-``GoExplore.explore``, ...) refuses to run inside its own check. A check of a reference solution says so.
+``GoExplore.explore``, ...) refuses to run inside its own check. A check of the instructor edition's solution
+says so.
 It prints one line when the function is right, and raises an ``AssertionError`` that
 says what is wrong when it is not: the shape (expected against got), the value (the
 largest difference and where it is, with the likely cause when the answer matches a
@@ -14,8 +15,8 @@ typical mistake), or the gradient (which network it reaches, which it misses). A
 function that still raises ``NotImplementedError`` is reported as not written yet,
 and the check returns False instead of failing, so a notebook runs top to bottom.
 
-The reference solutions are in :mod:`igx_lite.course.solutions`; the fixed batches and the reports
-in :mod:`igx_lite.course.exercise_tools`.
+The solutions are in the exercise cells of the instructor edition (the committed notebooks, see
+:mod:`igx_lite.course.editions`); the fixed batches and the reports in :mod:`igx_lite.course.exercise_tools`.
 """
 
 from __future__ import annotations

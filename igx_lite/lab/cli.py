@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import dataclasses
 import sys
+from pathlib import Path
 
 from igx_lite.checkpoint import FileError, WriteError
 from igx_lite.env import ConfigError, GameConfig
@@ -138,7 +139,27 @@ def build_parser() -> argparse.ArgumentParser:
     recheck.add_argument("--workers", type=workers_arg(), default=2, help="parallel runs (default: 2, one per core)")
     add_batch_option(recheck)
     add_executor_options(recheck)
+
+    student = commands.add_parser(
+        "student", help="write the student edition of the notebooks (nbgrader): exercises unsolved, checks locked",
+        description="The committed notebooks are the instructor edition: their exercise cells hold the solutions. "
+        "nbgrader's generate_assignment writes the student edition from them: each solution replaced by "
+        "`raise NotImplementedError`, the check cells read-only, every output cleared.")
+    student.add_argument("--out", default="student", help="folder for the student notebooks (default: student, git-ignored)")
     return parser
+
+
+def student_command(args: argparse.Namespace) -> int:
+    from igx_lite.course.editions import exercise_notebooks, write_student
+
+    out = Path(args.out).resolve()
+    if not out.parent.is_dir():
+        raise FileError(f"--out {args.out}: its parent folder does not exist")
+    written = write_student(out)
+    exercises = {p.name for p in exercise_notebooks()}
+    print(f"student edition: {len(written)} notebooks in {out} "
+          f"(with exercises: {', '.join(sorted(exercises))}); open them with `make lab` or jupyter lab {out}")
+    return 0
 
 
 def recheck_command(args: argparse.Namespace) -> int:
@@ -284,7 +305,8 @@ def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | N
 
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
             "reproduce": lambda args, parser: reproduce_command(args),
-            "recheck": lambda args, parser: recheck_command(args)}
+            "recheck": lambda args, parser: recheck_command(args),
+            "student": lambda args, parser: student_command(args)}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,120 @@
+"""The course's two editions: the committed notebooks are the instructor edition, and nbgrader writes the
+student edition from them.
+
+In the instructor edition every exercise cell holds its solution between ``### BEGIN SOLUTION`` and
+``### END SOLUTION`` and is marked as a solution cell in nbgrader's metadata; the check cell after it is
+marked read-only. ``nbgrader generate_assignment`` (nbgrader's own tool, run by :func:`write_student`)
+replaces each solution with ``raise NotImplementedError``, locks the check cells and clears every output.
+Nothing else changes, so the student edition runs top to bottom, and each check says "not written yet"
+until its exercise is filled in.
+
+:func:`instructor_solutions` runs the solution cells on their own, for the tests of the checks.
+"""
+
+from __future__ import annotations
+
+import linecache
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from types import SimpleNamespace
+
+import nbformat
+
+from igx_lite.lab.files import repository_root
+
+BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
+STUB = "raise NotImplementedError  # your code here"
+"""What a solution becomes in the student edition (nbgrader's ``ClearSolutions.code_stub``)."""
+
+ASSIGNMENT = "student"
+"""nbgrader's name for the assignment: the folder it reads the instructor edition from and writes to."""
+
+
+def notebooks_folder() -> Path:
+    return repository_root() / "notebooks"
+
+
+def solution_cells(notebook: Path) -> list[nbformat.NotebookNode]:
+    """The code cells of ``notebook`` that nbgrader's metadata marks as solutions."""
+    nb = nbformat.read(notebook, as_version=4)
+    return [c for c in nb.cells if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
+
+
+def exercise_notebooks(folder: Path | None = None) -> list[Path]:
+    """The notebooks of ``folder`` (the instructor edition) that hold at least one exercise."""
+    return [p for p in sorted((folder or notebooks_folder()).glob("*.ipynb")) if solution_cells(p)]
+
+
+def instructor_solutions(folder: Path | None = None) -> SimpleNamespace:
+    """Every function the solution cells define, by name (``solutions.critic_target``, ...).
+
+    Each notebook's solution cells run in order in one namespace of their own, as in the notebook (the
+    exploration phase calls the notebook's ``selection_weights``). Their source is registered with
+    :mod:`linecache`, so :func:`inspect.getsource` finds it, as it does for a notebook cell."""
+    found = {}
+    for notebook in exercise_notebooks(folder):
+        namespace: dict = {"__name__": f"instructor_{notebook.stem}"}
+        for k, cell in enumerate(solution_cells(notebook)):
+            filename = f"<{notebook.name}: solution cell {k}>"
+            linecache.cache[filename] = (len(cell.source), None, cell.source.splitlines(True), filename)
+            exec(compile(cell.source, filename, "exec"), namespace)
+        found.update({name: value for name, value in namespace.items()
+                      if callable(value) and getattr(value, "__module__", None) == namespace["__name__"]})
+    return SimpleNamespace(**found)
+
+
+def is_instructor_solution(fn) -> bool:
+    """Whether ``fn``'s source is the instructor edition's solution (it holds the solution markers)."""
+    import inspect
+
+    try:
+        return BEGIN in inspect.getsource(fn)
+    except (OSError, TypeError):
+        return False
+
+
+NBGRADER_CONFIG = f"""\
+c = get_config()  # noqa: F821 (nbgrader's configuration file)
+c.ClearSolutions.code_stub = {{"python": {STUB!r}}}
+c.CourseDirectory.source_directory = "source"
+c.CourseDirectory.release_directory = "release"
+"""
+
+
+def write_student(out: Path, source: Path | None = None) -> list[Path]:
+    """Write the student edition of the notebooks in ``source`` (the instructor edition) into ``out``.
+
+    Runs ``nbgrader generate_assignment`` in a scratch course folder (nbgrader's layout: ``source/`` in,
+    ``release/`` out), with no gradebook database. Raises if a solution or an import of one survives."""
+    source = Path(source or notebooks_folder())
+    notebooks = sorted(source.glob("*.ipynb"))
+    if not notebooks:
+        raise FileNotFoundError(f"no notebooks in {source}")
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="igx_student_") as scratch:
+        course = Path(scratch)
+        (course / "nbgrader_config.py").write_text(NBGRADER_CONFIG)
+        assignment = course / "source" / ASSIGNMENT
+        assignment.mkdir(parents=True)
+        for notebook in notebooks:
+            shutil.copy2(notebook, assignment / notebook.name)
+        command = [sys.executable, "-m", "nbgrader", "generate_assignment", ASSIGNMENT, "--no-db", "--force",
+                   "--log-level=WARN"]
+        done = subprocess.run(command, cwd=course, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"nbgrader generate_assignment failed ({done.returncode}):\n{done.stdout}{done.stderr}")
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        for notebook in notebooks:
+            target = out / notebook.name
+            shutil.copyfile(course / "release" / ASSIGNMENT / notebook.name, target)
+            written.append(target)
+    for path in written:
+        text = path.read_text()
+        for leak in (BEGIN, END, "course.solutions", "import solutions"):
+            if leak in text:
+                raise RuntimeError(f"{path}: the student edition still holds {leak!r}")
+    return written

@@ -1,0 +1,71 @@
+"""The student edition, as `make student` writes it with nbgrader: no solution left, every check cell locked,
+and, run in smoke mode with nothing filled in, every notebook with exercises runs top to bottom while each
+check says "not written yet" and none says "correct"."""
+
+import re
+
+import nbformat
+import pytest
+
+from igx_lite.course import editions
+
+INSTRUCTOR = editions.notebooks_folder()
+
+
+@pytest.fixture(scope="module")
+def student(tmp_path_factory):
+    out = tmp_path_factory.mktemp("student")
+    return out, editions.write_student(out)
+
+
+def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the_stub(student):
+    out, written = student
+    assert sorted(p.name for p in written) == sorted(p.name for p in INSTRUCTOR.glob("*.ipynb"))
+    exercises = editions.exercise_notebooks()
+    assert [p.name for p in exercises] == ["01_maddpg.ipynb", "02_curiosity.ipynb", "03_go_explore.ipynb",
+                                           "07_experiment4.ipynb"]
+    for notebook in exercises:
+        mine = nbformat.read(out / notebook.name, as_version=4)
+        theirs = nbformat.read(notebook, as_version=4)
+        assert len(mine.cells) == len(theirs.cells)
+        for got, was in zip(mine.cells, theirs.cells):
+            grading = was.metadata.get("nbgrader", {})
+            assert not got.get("outputs"), "the student edition has no stored outputs"
+            if grading.get("solution"):
+                assert editions.BEGIN in was.source and editions.BEGIN not in got.source
+                n_functions = len(re.findall(r"^def ", was.source, flags=re.M))
+                assert got.source.count(editions.STUB) == n_functions
+                # what is outside the solution (imports, signature, docstring) is kept
+                assert was.source.split(editions.BEGIN)[0] in got.source
+            elif grading.get("locked"):
+                assert got.source == was.source and got.metadata.get("editable") is False
+            else:
+                assert got.source == was.source
+
+
+def test_the_student_edition_runs_with_nothing_filled_in_and_no_check_says_correct(student, monkeypatch, tmp_path):
+    from nbclient import NotebookClient
+
+    out, _ = student
+    monkeypatch.setenv("IGX_SMOKE", "1")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("IGX_RUNS", str(tmp_path / "runs"))
+    for notebook in editions.exercise_notebooks():
+        names = sorted(vars(editions.instructor_solutions()).keys() & _defined(notebook))
+        nb = nbformat.read(out / notebook.name, as_version=4)
+        NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(out)}}).execute()
+        text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+        errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+        assert not errors, (notebook.name, errors)
+        for name in names:
+            assert f"{name}: not written yet" in text, (notebook.name, name)
+        assert ": correct (" not in text, notebook.name
+
+
+def _defined(notebook):
+    return {m for c in editions.solution_cells(notebook) for m in re.findall(r"^def (\w+)", c.source, flags=re.M)}
+
+
+def test_a_student_edition_of_a_folder_without_notebooks_is_refused(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no notebooks"):
+        editions.write_student(tmp_path / "out", source=tmp_path)
