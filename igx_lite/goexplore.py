@@ -3,7 +3,7 @@
 Ecoffet et al. 2021, as the paper appends it to every training episode:
 
     after each training episode:
-        choose an agent whose archive drives this phase          (interpretation 1)
+        choose an agent whose archive drives this phase          (interpretation 03.1)
         select a cell of its archive, weight 1 / sqrt(times chosen + 1)
         return: restore the cell's snapshot (or replay its seed and joint actions)
         explore `explore_steps` steps from there, every agent acting at random
@@ -61,7 +61,7 @@ class GoExploreConfig:
     driver: str = "round_robin"
     """Whose archive chooses the cell: "round_robin" (agent k mod n in phase k), "prey" (the prey's
     always), "random", or "predators" (predator k mod the predators in phase k: the prey never drives, so
-    with ``explore_policy="driver_random"`` it always plays its policy; experiment 5). Interpretation 1."""
+    with ``explore_policy="driver_random"`` it always plays its policy; experiment 5). Interpretation 03.1."""
     return_by: str = "restore"
     """"restore": put the snapshot back (exactly where a replay lands, and cheap); "replay": reset
     with the cell's seed and replay its joint actions, as the paper says."""
@@ -169,7 +169,7 @@ class GoExplore:
     def __init__(self, game_config, n_agents: int, config: GoExploreConfig, seed: int) -> None:
         self.config, self.n_agents, self.n_predators = config, n_agents, game_config.n_predators
         # The exploration game has no step limit of its own: a phase that starts late in an
-        # episode runs its full length (interpretation 2).
+        # episode runs its full length (interpretation 03.2).
         self.game = TagGame(type(game_config)(**{**vars(game_config), "max_steps": 10**9}))
         self.archives = [Archive(i) for i in range(n_agents)]
         self.rng = np.random.default_rng([seed, 3])

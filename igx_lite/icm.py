@@ -10,7 +10,7 @@ comes next from ``phi_i(o_t)`` and the action ``a_t``, and an inverse model
     loss:       (1 - beta) L_I + beta L_F
     reward:     r^ir_t = eta * 1/2 ||x'_{t+1} - x_{t+1}||^2,   r_t = r^ir_t + r^er_t
 
-What the forward model predicts, ``x``, is a switch (notebook 02, interpretation 1):
+What the forward model predicts, ``x``, is a switch (interpretation 02.1):
 the paper's equations predict the next observation itself (``x = o``, the default);
 Pathak's ICM predicts the next encoding (``x = phi(o)``).
 
@@ -44,7 +44,7 @@ class ICMConfig:
     models one 64-unit hidden layer each (paper, "Experimental Results")."""
     target: str = "observation"
     """What the forward model predicts: "observation" (the paper's equations: o'_{t+1}) or
-    "encoding" (Pathak et al.: phi(o_{t+1})). Notebook 02, interpretation 1."""
+    "encoding" (Pathak et al.: phi(o_{t+1})). Interpretation 02.1."""
     beta: float = 0.2
     """Weight of the forward loss against the inverse loss, (1 - beta) L_I + beta L_F
     (Pathak et al. 2017, noreward-rl FORWARD_LOSS_WT = 0.2)."""

@@ -59,14 +59,14 @@ class MADDPGConfig:
     """Weight of the mean squared logits added to the actor loss (openai/maddpg ``p_reg * 1e-3``)."""
     update_every: int = 100
     """Environment steps between gradient steps (openai/maddpg: one per 100 steps). The paper's
-    timing suggests 1 (preset ``per-step``); see notebook 01, interpretation 2."""
+    timing suggests 1 (preset ``per-step``); see interpretation 01.2."""
     target_update_every: int = 10
     """Environment steps between soft target updates (paper: "the target network is updated every
-    10 steps"; openai/maddpg: after every gradient step). Notebook 01, interpretation 1."""
+    10 steps"; openai/maddpg: after every gradient step). Interpretation 01.1."""
     warmup: int = 1024
     """Transitions in the buffer before learning starts. openai/maddpg waits for
     batch_size * max_episode_len (25,600 with its 25-step episodes; 102,400 with the paper's
-    100-step episodes, more than a 500-episode run holds); here: one batch. Interpretation 3."""
+    100-step episodes, more than a 500-episode run holds); here: one batch. Interpretation 01.3."""
 
     def __post_init__(self) -> None:
         for name in ("hidden", "batch_size", "buffer_size", "update_every", "target_update_every", "warmup"):

@@ -105,7 +105,7 @@ class Trainer:
         stats = {}
         if self.curiosity is not None:
             # Intrinsic rewards are computed when a batch is drawn, by the module as it is now:
-            # novelty that has been learnt away no longer pays (notebook 02, interpretation 2).
+            # novelty that has been learnt away no longer pays (interpretation 02.2).
             intrinsic, stats = self.curiosity.step(obs, actions, next_obs)  # (B, A) rewards, then learn
             stats["intrinsic_reward"] = intrinsic.mean(dim=0).numpy()
             stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
@@ -170,7 +170,7 @@ class Trainer:
         positions, actions = self.archive_episode(seed, positions, actions, returns, snapshots)
         phase = None
         if self.explorer is not None:
-            # Exploration steps fill the buffer but trigger no learning (notebook 03, interpretation 3).
+            # Exploration steps fill the buffer but trigger no learning (interpretation 03.3).
             # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
             phase = self.explorer.explore(self.buffer, self.episode, self.learner,
                                           end=None if self.explorer.keeps_archive else end)

@@ -72,7 +72,7 @@ class TrainConfig:
     test_view_radius: float | str | None = "train"
     """The test's view radius: "train" (the game's own, the training observations), a number, or
     None / "none" (full observability). The paper tests "in the prey-predator environment (different
-    setting from the training)" (notebook 04, interpretation 2)."""
+    setting from the training)" (interpretation 04.2)."""
     prey: str = "learned"
     """"learned": the prey learns with MADDPG, as in the paper; "evader": the prey follows the fixed
     rule of igx_lite.evader (flee the nearest predator it sees, steer back near the border);

@@ -388,3 +388,32 @@ def test_a_failed_check_shows_its_message_not_the_checkers_source_in_a_notebook(
     assert verdict.ename == "CheckFailed" and verdict.traceback == [f"check failed: {verdict.evalue}"]
     assert "wrong value" in verdict.evalue and not any("exercise_tools" in line for line in verdict.traceback)
     assert crash.ename == "NameError" and any("undefined_name" in line for line in crash.traceback)
+
+
+def test_the_notebook_04_check_accepts_the_solution_and_names_the_usual_mistakes(capsys):
+    from scipy import stats
+
+    from igx_lite.experiments import statistics
+
+    assert reading.check_smallest_detectable(solutions.smallest_detectable, DATA) is True
+    assert "This is the instructor edition's solution" in capsys.readouterr().out
+
+    def stub(*args):
+        raise NotImplementedError
+
+    assert reading.check_smallest_detectable(stub, DATA) is False
+    assert "smallest_detectable: not written yet" in capsys.readouterr().out
+
+    def normal(sd, n_a, n_b, alpha, power):
+        return (stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)) * sd * np.sqrt(1 / n_a + 1 / n_b)
+
+    def written_in(sd, n_a, n_b, alpha, power):
+        return solutions.smallest_detectable(sd, n_a, n_b, 0.05, 0.8)
+
+    def shortcut(sd, n_a, n_b, alpha, power):
+        return statistics.smallest_detectable_difference(sd, n_a, n_b, alpha, power)
+
+    check = lambda f: reading.check_smallest_detectable(f, DATA)  # noqa: E731
+    fails(check, normal, "wrong value for experiment 1's prey", "the normal approximation")
+    fails(check, written_in, "5 and 3 seeds, alpha 0.01", "alpha or power written in")
+    fails(check, shortcut, "write it yourself")

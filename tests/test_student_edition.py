@@ -23,7 +23,7 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
     assert sorted(p.name for p in written) == sorted(p.name for p in INSTRUCTOR.glob("*.ipynb"))
     exercises = editions.exercise_notebooks()
     assert [p.name for p in exercises] == ["01_maddpg.ipynb", "02_curiosity.ipynb", "03_go_explore.ipynb",
-                                           "07_experiment4.ipynb"]
+                                           "04_experiment1.ipynb", "07_experiment4.ipynb"]
     for notebook in exercises:
         mine = nbformat.read(out / notebook.name, as_version=4)
         theirs = nbformat.read(notebook, as_version=4)

@@ -89,3 +89,70 @@ def check_iqm(iqm, data) -> bool:
                                  f"{expected:.6g} (scipy.stats.trim_mean(values, 0.25))"
                                  + (f".\n  Likely cause: {cause}" if cause else ""))
     return correct(name, f"the IQM matches the kit's on {len(groups)} groups of experiment 4's seeds", iqm)
+
+
+def _exp1_prey_returns(data, group: str) -> list[float]:
+    """The prey's test return of every committed seed of experiment 1's ``group`` (default regime)."""
+    return [json.loads(p.read_text())["test"]["prey"]
+            for p in sorted((Path(data) / "default" / group).glob("seed_*/summary.json"))]
+
+
+def _pooled_sd(a, b) -> float:
+    return statistics.compare_seeds(a, b)["pooled_sd"]
+
+
+def check_smallest_detectable(smallest_detectable, data) -> bool:
+    """``smallest_detectable(sd, n_a, n_b, alpha, power) -> float``: the difference of means that a two-sided
+    two-sample t-test at ``alpha`` detects with probability ``power`` (notebook 04, section 7), checked at the
+    spreads of the committed runs: experiment 1's prey (5 seeds a side), the same with 5 and 3 seeds at
+    another alpha and power, and experiment 4's catches (30 a side)."""
+    name = "smallest_detectable"
+    igx, icm = _exp1_prey_returns(data, "long_igx50"), _exp1_prey_returns(data, "long_icm")
+    exp4 = _exp4_catches(data)
+    cases = [("experiment 1's prey, I-Go-Explore against ICM", _pooled_sd(igx, icm), len(igx), len(icm), 0.05, 0.8),
+             ("the same spread, 5 and 3 seeds, alpha 0.01, power 0.9", _pooled_sd(igx, icm), 5, 3, 0.01, 0.9),
+             ("experiment 4's catches, Go-Explore (live) against MADDPG",
+              _pooled_sd(exp4["Go-Explore (live)"], exp4["MADDPG"]), 30, 30, 0.05, 0.8)]
+    for label, sd, n_a, n_b, alpha, power in cases:
+        with _statistics_blocked(name, "smallest_detectable_difference", "power_two_sample", "compare_seeds"):
+            got = call(name, smallest_detectable, sd, n_a, n_b, alpha, power)
+        if got is NOT_WRITTEN:
+            return False
+        expected = statistics.smallest_detectable_difference(sd, n_a, n_b, alpha, power)
+        se = sd * np.sqrt(1 / n_a + 1 / n_b)
+        df = n_a + n_b - 2
+        hints = [
+            ("this is the normal approximation, (z_{1-alpha/2} + z_power) * sd * sqrt(1/n_a + 1/n_b): at a few seeds "
+             "the t distribution's heavier tails need a larger difference (scipy.stats.nct, df = n_a + n_b - 2)",
+             (stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)) * se),
+            ("this uses the central t twice, (t_{1-alpha/2} + t_power) * se: power comes from the noncentral t "
+             "(scipy.stats.nct with noncentrality d / se)", (stats.t.ppf(1 - alpha / 2, df) + stats.t.ppf(power, df)) * se),
+            ("this is the one-sided test (alpha not halved): the question is a difference either way",
+             _solve_power(lambda d: stats.nct.sf(stats.t.ppf(1 - alpha, df), df, d / se), power, sd)),
+            ("sd * sqrt(1/n_a + 1/n_b) is the standard error of the difference; is sd used as the standard error, or "
+             "sqrt(1/n) for both groups?", _solve_power(lambda d: stats.nct.sf(stats.t.ppf(1 - alpha / 2, df), df, d / sd)
+                                                        + stats.nct.sf(stats.t.ppf(1 - alpha / 2, df), df, -d / sd), power, sd)),
+            ("is alpha or power written in as a number (0.05, 0.8) instead of read from the arguments?",
+             statistics.smallest_detectable_difference(sd, n_a, n_b)),
+            ("are the group sizes written in as numbers instead of read from n_a and n_b?",
+             statistics.smallest_detectable_difference(sd, 5, 5, alpha, power)),
+        ]
+        if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
+            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
+        if not np.isclose(got, expected, rtol=1e-5):
+            cause = next((c for c, h in hints if np.isfinite(h) and np.isclose(got, h, rtol=1e-4)), None)
+            raise CheckFailed(f"{name}: wrong value for {label} (sd {sd:.4g}, {n_a} and {n_b} seeds, alpha {alpha}, "
+                              f"power {power}): got {got:.6g}, expected {expected:.6g}"
+                              + (f".\n  Likely cause: {cause}" if cause else ""))
+    return correct(name, f"the smallest detectable difference matches the kit's in {len(cases)} cases from the "
+                   "committed runs", smallest_detectable)
+
+
+def _solve_power(power_of, power: float, sd: float) -> float:
+    """The d at which ``power_of(d)`` reaches ``power`` (for a hint: a typical mistake's answer)."""
+    from scipy import optimize
+
+    high = sd
+    while power_of(high) < power:
+        high *= 2
+    return float(optimize.brentq(lambda d: power_of(d) - power, 0.0, high))

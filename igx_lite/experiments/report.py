@@ -116,7 +116,7 @@ class Report(Verdicts):
         return "\n".join(lines)
 
     def gradient_steps_text(self) -> str:
-        """Gradient steps per run in each MADDPG preset, at each of the experiment's episode lengths (interpretation 1)."""
+        """Gradient steps per run in each MADDPG preset, at each of the experiment's episode lengths (interpretation 04.1)."""
         from igx_lite.experiments.paper import EPISODES
         from igx_lite.maddpg import PRESETS
 

@@ -41,7 +41,7 @@ TEST_SETTINGS = {
 """Name -> (view radius, actions) of the test settings every run is tabled under: the training
 observations with greedy actions (the kit's test), and full observability (the view radius removed),
 sampled or greedy: the reading of the paper's "different setting from the training" that matches
-the order of magnitude of its prey column (notebook 04, interpretation 2)."""
+the order of magnitude of its prey column (interpretation 04.2)."""
 
 
 class RunFolderError(FileError):
