@@ -113,10 +113,21 @@ def test_the_training_recording_is_written_once_and_checked_against_the_committe
     assert path.name == "training_long_igx50.rrd" and path.stat().st_size > 0
     stamp = path.stat().st_mtime_ns
     assert write_training_recording(out=tmp_path, progress=False, smoke=True) == path and path.stat().st_mtime_ns == stamp
-    # A committed run whose metrics differ from what the recorder's run gives is refused.
+    assert json.loads(path.with_suffix(".json").read_text())["run"] == "no committed run to compare with"
+    # A committed run trained on this CPU whose metrics differ from what the recorder's run gives is refused ...
+    from igx_lite.lab.provenance import cpu_model
+
     path.unlink()
     committed = tmp_path / "default" / "long_igx50" / "seed_0"
     committed.mkdir(parents=True)
     (committed / "metrics.csv").write_text("episode,eval_contacts\n2,99.0\n")
-    with pytest.raises(RunFolderError, match="differs"):
+    summary = {"provenance": {"machine": {"cpu": cpu_model()}}}
+    (committed / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(RunFolderError, match="differs .* this same CPU"):
         write_training_recording(out=tmp_path, progress=False, smoke=True)
+    # ... and one trained on another CPU is recorded again, with provenance that says so.
+    summary["provenance"]["machine"]["cpu"] = "another CPU"
+    (committed / "summary.json").write_text(json.dumps(summary))
+    write_training_recording(out=tmp_path, progress=False, smoke=True)
+    record = json.loads(path.with_suffix(".json").read_text())
+    assert record["same_as_committed"] is False and "retrained on" in record["run"] and "another CPU" in record["run"]

@@ -4,6 +4,7 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 from igx_lite.detachment import Coverage
@@ -74,15 +75,15 @@ def igx_run(tmp_path_factory):
 
 def test_an_igx_training_recording_shows_episodes_exploration_archive_frontier_and_policy_cells(igx_run):
     trainer, recorder, path, _ = igx_run
-    assert recorder.episodes == [0, 2, 4]
-    assert recorder.starts == [0, 2 * (12 + 7), 4 * (12 + 7)], "episodes sit at their global step, exploration included"
+    assert recorder.episodes == [2, 4, 6], "the episode that ends each picture's stretch, counted from 1"
+    assert recorder.starts == [1 * (12 + 7), 3 * (12 + 7), 5 * (12 + 7)], "episodes sit at their global step, exploration included"
     rows = rows_by_entity(path)
     for name in trainer.game.agent_names:
         assert rows[f"/world/agents/{name}"] >= 3 * 13
         assert rows[f"/world/exploration/{name}"] == 3
         assert rows[f"/world/archive/{name}"] == 3 and rows[f"/world/policy_cells/{name}"] == 3
         assert rows[f"/world/frontier/{name}"] == 3  # an empty picture clears the previous frontier
-        assert rows[f"/world/policy_cells/{name}/detached"] == len(trainer.metrics)  # one per evaluation
+        assert rows[f"/world/policy_cells/{name}/detached"] == 3  # one per picture, as the archive and policy cells
 
 
 def test_the_detachment_layer_holds_exactly_the_cells_the_detachment_measure_counts(igx_run):
@@ -136,7 +137,7 @@ def test_layers_keep_one_colour_scale_over_the_whole_run(igx_run):
     _, recorder, _, _ = igx_run
     scales = {(layer.path.split("/")[0], layer.colormap, layer.vmin, layer.vmax, layer.color) for layer in recorder.layers}
     assert {s for s in scales if s[0] in ("archive", "policy_cells") and s[4] is None} == {
-        ("archive", "viridis", 0.0, 6.0, None), ("policy_cells", "magma", 0.0, 6.0, None)}
+        ("archive", "viridis", 0.0, 6.0, None), ("policy_cells", "magma_r", 0.0, 6.0, None)}
     detached = {layer.color for layer in recorder.layers if layer.path.endswith("/detached")}
     assert len(detached) == 1  # one warning colour
 
@@ -146,24 +147,28 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     parts = blueprint_views(path)
     names = [p["ViewBlueprint:display_name"][0][0] for p in parts.values() if "ViewBlueprint:display_name" in p]
     for role in ("predator 0", "predator 1", "predator 2", "prey"):
-        for view in ("archive", "policy cells", "detached cells", "detachment"):
-            assert sum(n.startswith(f"{role}: {view}") for n in names) == 1, (role, view)
+        for view in ("archive", "policy cells", "detached", "detachment", "cells", "whole archive"):
+            assert names.count(f"{view} · {role}") == 1, (role, view)  # what the view shows first, then whose
     assert "Legend" in names
     assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == [["episode"]]
+    collapsed, paused = rrb.components.PanelState.Collapsed.value, rrb.components.PlayState.Paused.value
+    assert parts["/blueprint_panel"]["PanelBlueprint:state"] == [[collapsed]]
+    assert parts["/selection_panel"]["PanelBlueprint:state"] == [[collapsed]]
+    assert parts["/time_panel"]["TimePanelBlueprint:play_state"] == [[paused]]
     queries = [q for p in parts.values() for q in p.get("ViewContents:query", [[]])[0]]
     assert "+ /world/policy_cells/agent_0/detached" in queries and "+ /world/policy_cells/agent_0" in queries
     unlabelled = [p for entity, p in parts.items() if entity.endswith("/defaults") and p.get("Points2D:show_labels") == [[False]]]
-    assert len(unlabelled) == 3 * 4  # the small maps (3 per agent) draw no name labels over their cells
+    assert len(unlabelled) == 4 * 4  # the maps (3 per agent, and its whole archive) draw no name labels over their cells
 
 
 def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detachment(tmp_path):
     trainer, _, path, _ = train_and_record(TINY.with_(method="icm"), 3, tmp_path)
     rows = rows_by_entity(path)
     assert not any("archive" in e or "exploration" in e for e in rows)
-    assert rows["/world/policy_cells/agent_0"] >= 1 and rows["/world/policy_cells/agent_0/detached"] == 3
+    assert rows["/world/policy_cells/agent_0"] == rows["/world/policy_cells/agent_0/detached"] == 2  # pictures after 3, 6
     names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
              if "ViewBlueprint:display_name" in p]
-    assert not any("archive" in n for n in names) and any(n.startswith("prey: detached cells") for n in names)
+    assert not any("archive" in n for n in names) and "detached · prey" in names
 
 
 def test_a_curious_runs_recording_carries_its_curiosity_per_step_and_per_episode(tmp_path):
@@ -181,7 +186,7 @@ def test_a_curious_runs_recording_carries_its_curiosity_per_step_and_per_episode
     observations = [game.reset(seed=last.seed)] + [game.step(a)[0] for a in last.actions]
     obs = torch.from_numpy(np.array(observations))
     expected = trainer.curiosity.intrinsic_reward(obs[:-1], torch.from_numpy(last.actions), obs[1:]).numpy()
-    assert recorder.episodes[-1] == trainer.episode - 1  # recorded after the last episode: nothing learnt since
+    assert recorder.episodes[-1] == trainer.episode  # recorded after the last episode: nothing learnt since
     assert np.allclose(last.extras["intrinsic"], expected) and expected.max() > 0
     for i, name in enumerate(trainer.game.agent_names):
         steps = temporal_columns(path, f"/rewards/{name}/intrinsic")
@@ -191,4 +196,17 @@ def test_a_curious_runs_recording_carries_its_curiosity_per_step_and_per_episode
         assert [v[0] for v in series["Scalars:scalars"]] == pytest.approx([m[i] for m in recorder.curiosity])
     names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
              if "ViewBlueprint:display_name" in p]
-    assert sum(n.startswith("prey: curiosity") for n in names) == 1
+    assert names.count("curiosity · prey") == 1
+
+
+def test_every_column_of_a_picture_is_drawn_at_the_same_episodes_the_last_included(igx_run):
+    """The archive, the policy's cells and the detached cells agree in time: the same episodes (the number of
+    episodes played), ending with the run's last, and the same global step, after the phase that followed."""
+    trainer, _, path, _ = igx_run
+    for name in trainer.game.agent_names:
+        seen = {layer: temporal_columns(path, f"/world/{layer}") for layer in
+                (f"archive/{name}", f"policy_cells/{name}", f"policy_cells/{name}/detached")}
+        episodes = {layer: columns["episode"] for layer, columns in seen.items()}
+        steps = {layer: columns["global_step"] for layer, columns in seen.items()}
+        assert all(e == [2, 4, TINY.episodes] for e in episodes.values()), episodes
+        assert all(s == [k * (12 + 7) for k in (2, 4, 6)] for s in steps.values()), steps

@@ -13,11 +13,14 @@ missing browser fails the test, so that a passing CI run means the viewer was se
 """
 
 import base64
+import contextlib
 import io
 import json
 import os
 import shutil
+import signal
 import subprocess
+import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -30,7 +33,7 @@ from igx_lite.viz.palette import PREY_COLORS
 from igx_lite.viz.training_recording import ARCHIVE_COLORMAP, DETACHED_COLOR, POLICY_COLORMAP
 from igx_lite.viz.viewer import free_port, serve_web
 
-RECORDING = repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"
+RECORDING = Path(os.environ.get("IGX_TRAINING_RECORDING", repository_root() / "data" / "default" / "recordings" / "training_long_igx50.rrd"))
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 REQUIRED = os.environ.get("IGX_REQUIRE_BROWSER") == "1"
 SECONDS = 240
@@ -39,16 +42,16 @@ TOLERANCE = 0.06
 """How far (per RGB channel, in [0, 1]) a pixel may be from a colour and still count as it."""
 
 
-def colormap_colors(name: str, low: float = 0.0, n: int = 41) -> list:
-    """``n`` colours of the matplotlib colour map ``name`` from ``low`` to its top: a cell's colour is near one."""
+def colormap_colors(name: str, low: float = 0.0, high: float = 1.0, n: int = 41) -> list:
+    """``n`` colours of the matplotlib colour map ``name`` from ``low`` to ``high``: a cell's colour is near one."""
     import matplotlib
 
-    return [matplotlib.colormaps[name](v)[:3] for v in np.linspace(low, 1.0, n)]
+    return [matplotlib.colormaps[name](v)[:3] for v in np.linspace(low, high, n)]
 
 
 ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 15),
           "archive cells": (colormap_colors(ARCHIVE_COLORMAP), 700),
-          "policy cells": (colormap_colors(POLICY_COLORMAP, low=0.1), 1500)}
+          "policy cells": (colormap_colors(POLICY_COLORMAP, high=0.8), 1500)}
 """What -> (its colours, the fewest pixels of them that show the view is drawn; a detached cell is about
 5 x 5 pixels, the prey a disc of a few pixels in each arena view; the policy cells' map from 0.1 up, where
 it is no longer near the viewer's own dark greys). The agents' name labels are off in these
@@ -132,16 +135,24 @@ def watch(recording, tmp_path, measure, enough, failure) -> None:
             browser.close()
 
 
+AT_LOAD = {"archive cells": (colormap_colors(ARCHIVE_COLORMAP), 5000),
+           "policy cells": (colormap_colors(POLICY_COLORMAP, high=0.8), 1500)}
+"""At load, with no click: the viewer opens paused on the first picture (25 episodes), where nothing is
+detached yet. Its archive rows are drawn at the arena's scale, a cell about 10 pixels across: at least 5,000
+pixels of the archive's colours. The recording before this layout opened on its last frame, its archive views
+zoomed out to the whole archive (each cell a pixel or two): 1,472 such pixels, and it fails here."""
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
     watch(RECORDING, tmp_path,
-          lambda image: {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()},
-          lambda counts, image: all(counts[what] >= n for what, (_, n) in ENOUGH.items()),
+          lambda image: {what: pixels_of(image, colors) for what, (colors, _) in AT_LOAD.items()},
+          lambda counts, image: all(counts[what] >= n for what, (_, n) in AT_LOAD.items()),
           lambda counts, image: f"the viewer shows {counts} pixels, expected at least "
-                                f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
+                                f"{ {w: n for w, (_, n) in AT_LOAD.items()} }")
 
 
-EPISODES = repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"
+EPISODES = Path(os.environ.get("IGX_EPISODE_RECORDING", repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"))
 ARENA_GREY = (128 / 255,) * 3
 """The arena's border (igx_lite.viz.recording.log_arena)."""
 ARENA_SHARE = 0.25
@@ -178,3 +189,120 @@ def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
     for opener in (lambda p: serve_web(p).__enter__(), show_inline):
         with pytest.raises(FileNotFoundError, match="no such recording"):
             opener(tmp_path / "none.rrd")
+
+
+@contextlib.contextmanager
+def jupyterlab(folder: Path):
+    """JupyterLab on ``folder``, on localhost, with a token, its configuration and runtime files kept in
+    ``folder`` (nothing read from or written to the home folder); yields its base URL with the token."""
+    import secrets
+
+    port, token = free_port(), secrets.token_hex(16)
+    home = folder / ".home"
+    env = {**os.environ, "HOME": str(home), "JUPYTER_CONFIG_DIR": str(home / "config"),
+           "JUPYTER_RUNTIME_DIR": str(home / "runtime"), "JUPYTER_DATA_DIR": str(home / "data"),
+           "IPYTHONDIR": str(home / "ipython"), "RERUN_NOTEBOOK_ASSET": "serve-local"}
+    jupyter = Path(sys.executable).with_name("jupyter")
+    server = subprocess.Popen(
+        [str(jupyter), "lab", "--no-browser", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
+         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={folder}", "--LabApp.expose_app_in_browser=True",
+         "--ServerApp.allow_root=True"], cwd=folder, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            with contextlib.suppress(OSError):
+                urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}", timeout=2)
+                break
+            if server.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"JupyterLab did not start (exit code {server.poll()})")
+            time.sleep(0.5)
+        yield f"http://127.0.0.1:{port}", token
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=20)
+
+
+@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
+    """A notebook in JupyterLab, in headless Chromium, runs ``show_inline`` on the training recording, then moves
+    its time cursor to episode 250 from a second cell; the widget must show the recording's own layout at that
+    moment (the pictures tab, detached cells included), read from the screenshot's pixels."""
+    import nbformat
+
+    assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
+    cells = ["from igx_lite.viz.viewer import show_inline\n"
+             f"viewer = show_inline({str(RECORDING)!r}, height=560)  # fits below the cell",
+             "viewer.set_time_ctrl('episode', sequence=250, play=False)"]
+    kernel = {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}
+    notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells], metadata={"kernelspec": kernel})
+    nbformat.write(notebook, tmp_path / "viewer.ipynb")
+    panel = "Array.from(window.jupyterapp.shell.widgets('main')).find(w => w.sessionContext)"
+
+    def run_cell(k: int) -> None:
+        browser.call("Runtime.evaluate", expression=f"{panel}.content.activeCellIndex = {k}; "
+                                                    "window.jupyterapp.commands.execute('notebook:run-cell')")
+
+    def shown(image):
+        return {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()}
+
+    with jupyterlab(tmp_path) as (base, token):
+        browser = Browser(tmp_path / "profile")
+        try:
+            browser.call("Page.navigate", url=f"{base}/lab/tree/viewer.ipynb?token={token}")
+            deadline = time.monotonic() + 120
+            while True:  # until the notebook's kernel is up
+                time.sleep(2)
+                state = browser.call("Runtime.evaluate", returnByValue=True, expression=(
+                    f"(() => {{ if (!window.jupyterapp) return 'no app'; const w = {panel};"
+                    " const k = w && w.sessionContext.session && w.sessionContext.session.kernel;"
+                    " return k ? k.status : 'no kernel'; })()"))["result"].get("value")
+                if state == "idle":
+                    break
+                assert time.monotonic() < deadline, f"the notebook's kernel did not start in JupyterLab ({state})"
+            browser.call("Runtime.evaluate", expression="window.jupyterapp.commands.execute('application:toggle-left-area')")
+            run_cell(0)
+            for stage, enough in (("layout", lambda c: c["archive cells"] >= 700 and c["policy cells"] >= 1500),
+                                  ("episode 250", lambda c: all(c[w] >= n for w, (_, n) in ENOUGH.items()))):
+                deadline = time.monotonic() + SECONDS
+                while time.monotonic() < deadline:
+                    time.sleep(5)
+                    image = browser.screenshot()
+                    if enough(shown(image)):
+                        break
+                else:
+                    import matplotlib.image
+
+                    matplotlib.image.imsave(tmp_path / "last.png", image)
+                    pytest.fail(f"after {SECONDS} s ({stage}) the inline viewer shows {shown(image)} pixels, expected "
+                                f"at least { {w: n for w, (_, n) in ENOUGH.items()} }; last screenshot: {tmp_path / 'last.png'}")
+                run_cell(1)  # the time cursor to episode 250, once the recording is in
+        finally:
+            browser.close()
+
+
+def test_every_notebook_viewer_cell_runs_with_show_viewer_on(monkeypatch):
+    """The cells that open the inline viewer (tagged nbval-skip, so the notebook runs skip them) run here in a
+    kernel with IGX_SHOW_VIEWER=1, after the names they use: each displays the viewer widget, and none fails."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("IGX_SHOW_VIEWER", "1")
+    monkeypatch.setenv("RERUN_NOTEBOOK_ASSET", "serve-local")
+    setup = ("import os\nfrom igx_lite.lab.files import repository_root\n"
+             "ROOT = repository_root()\nDATA = ROOT / 'data' / 'default'  # as notebook 03 names it")
+    found = {}
+    for path in sorted((repository_root() / "notebooks").glob("*.ipynb")):
+        cells = [c.source for c in nbformat.read(path, as_version=4).cells
+                 if c.cell_type == "code" and ("SHOW_VIEWER" in c.source)]
+        if not cells:
+            continue
+        found[path.name] = len(cells)
+        nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(s) for s in [setup, *cells]])
+        NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+        outputs = [o for c in nb.cells for o in c.outputs]
+        assert not [o for o in outputs if o.output_type == "error"], path.name
+        widgets = [o for o in outputs if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+        assert len(widgets) == 1, (path.name, outputs)
+    assert found == {"00_the_game.ipynb": 1, "03_go_explore.ipynb": 2}, found

@@ -208,8 +208,12 @@ experiment 1's I-Go-Explore, seed 0, the run notebook 03 measures detachment on.
 def write_training_recording(out: str | Path = "data", preset: str = "default", progress: bool = True,
                              smoke: bool = False) -> Path:
     """Train ``TRAINING_RECORDING``'s run again with a TrainingRecorder and write
-    ``out/<preset>/recordings/training_<group>.rrd`` (skipped when it exists). The run is the committed
-    one (same config and seed): its metrics must equal that run's metrics.csv, which is checked."""
+    ``out/<preset>/recordings/training_<group>.rrd`` (skipped when it exists), with its provenance beside it
+    (``training_<group>.json``). The run is the committed one (same config and seed). On the machine that
+    trained the committed run its metrics must equal that run's metrics.csv, which is checked; on another
+    CPU floating-point results differ in the last bits and a learning run amplifies them, so the recording
+    is then a run of the same configuration and seed, and its provenance says so."""
+    from igx_lite.lab.provenance import cpu_model
     from igx_lite.train import Trainer
     from igx_lite.viz.training_recording import TrainingRecorder
 
@@ -222,16 +226,26 @@ def write_training_recording(out: str | Path = "data", preset: str = "default", 
     trainer, recorder = Trainer(config), TrainingRecorder(every=2 if smoke else every)
     trainer.train(progress=progress, on_episode=recorder)
     committed = Path(out) / preset / group / f"seed_{seed}"
+    same, note = None, "no committed run to compare with"
     if (committed / "metrics.csv").exists():  # the recording shows the very run whose numbers are committed
         rows = read_metrics(committed)
         same = len(rows) == len(trainer.metrics) and all(
             np.isclose(r[k], m[k], equal_nan=True) for r, m in zip(rows, trainer.metrics) for k in r if k != "seconds")
-        if not same:
-            raise RunFolderError(f"the recorded run differs from {committed}: its metrics.csv is from another code "
-                                 "version or machine; reproduce it first")
+        theirs = read_json(committed / "summary.json", dict, "")["provenance"]["machine"]["cpu"]
+        if same:
+            note = f"the committed run {committed}: its metrics, identical"
+        elif theirs == cpu_model():
+            raise RunFolderError(f"the recorded run differs from {committed}, trained on this same CPU ({theirs}): "
+                                 "its metrics.csv is from another code version; reproduce it first")
+        else:
+            note = (f"the configuration and seed of {committed}, retrained on {cpu_model()}; the committed run was "
+                    f"trained on {theirs}, and its metrics differ from this run's (floating point across CPUs)")
     path.parent.mkdir(parents=True, exist_ok=True)
     written = recorder.write(path, trainer)
-    print(f"wrote {written} ({written.stat().st_size / 1e6:.1f} MB, {len(recorder.traces)} training episodes kept)")
+    record = provenance(["python", "-m", "igx_lite", "reproduce", "recording", "--preset", preset],
+                        run=note, same_as_committed=same, episodes_kept=recorder.episodes)
+    atomic_write_json(path.with_suffix(".json"), record)
+    print(f"wrote {written} ({written.stat().st_size / 1e6:.1f} MB, {len(recorder.traces)} training episodes kept): {note}")
     return written
 
 

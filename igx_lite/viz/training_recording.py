@@ -1,9 +1,13 @@
 """Recording a training run: episodes, exploration phases, archives, the policy's cells and detachment (notebook 03).
 
-Hand a :class:`TrainingRecorder` to ``Trainer.train(on_episode=...)``; every
-``every`` episodes it keeps the training episode and, for I-Go-Explore, the
-exploration phase that followed it, and a picture of the cells at that moment;
-at every evaluation it keeps the cells that the detachment measure counts:
+Hand a :class:`TrainingRecorder` to ``Trainer.train(on_episode=...)``; after every
+``every``-th episode (and after the last) it keeps that training episode and, for
+I-Go-Explore, the exploration phase that followed it, and a **picture** of the
+cells at that moment: the archive, the policy's cells and the detached cells, all
+three of the same moment, labelled on the ``episode`` timeline by the number of
+episodes played (25, 50, ..., 500), as is the recorded episode (the 25th, the 50th, ...). The detached cells are exactly those that the
+evaluation after that episode counts, so ``every`` should be a multiple of the
+run's ``eval_every`` (the default 25 is, of 5):
 
 * ``world/agents/...``: the training episode, on the game's usual entities;
 * ``world/exploration/<agent>``: the exploration phase's path from the cell it
@@ -14,25 +18,26 @@ at every evaluation it keeps the cells that the detachment measure counts:
 * ``world/frontier/<agent>``: the archive's cells found since the previous picture,
   in one colour (cyan);
 * ``world/policy_cells/<agent>``: the arena cells the agent's own policy has ever
-  visited, coloured (magma, as in notebook 03's figure) by how many episodes ago it
-  last went there, on one scale from 0 to the run's length (dark: lately, bright:
-  long ago);
+  visited, coloured (magma reversed) by how many episodes ago it last went there, on
+  one scale from 0 to the run's length (bright: lately, so that where the policy goes
+  now stands out; dark: long ago);
 * ``world/policy_cells/<agent>/detached``: the **detachment layer**, in one warning
   colour (orange): the cells the policy has visited but not within the recent
   window, exactly the cells that ``detachment_<agent>`` of ``metrics.csv`` counts
-  (:meth:`igx_lite.detachment.Coverage.detached_cells`), one picture per evaluation;
+  (:meth:`igx_lite.detachment.Coverage.detached_cells`), at every picture;
 * ``metrics/<agent>/<key>``: per agent, at every evaluation, ``detachment``,
   ``cells_ever``, ``cells_recent`` and (I-Go-Explore) ``archive_size``;
 * ``legend``: what every colour means.
 
-Everything sits on the ``episode`` timeline (the default one: the training
-episode) and on ``global_step`` (training steps, exploration included). The
-default layout (:func:`training_blueprint`) has a row per agent: its archive,
-its policy's cells and its detached cells in separate views, and its metrics.
+Everything sits on the ``episode`` timeline (the default one) and on ``global_step``
+(training steps, exploration included). The default layout (:func:`training_blueprint`)
+has three tabs: the pictures (a column per agent, a row per idea, at the arena's
+scale), the curves, and the whole archives zoomed out.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 from pathlib import Path
 
@@ -49,8 +54,8 @@ from igx_lite.viz.recording_layers import (ARCHIVE_CELL, DETACHED_CELL, FRONTIER
 
 ARCHIVE_COLORMAP = "viridis"
 """The archive's cells, by the episode in which they were found."""
-POLICY_COLORMAP = "magma"
-"""The policy's cells, by how many episodes ago the policy last went there."""
+POLICY_COLORMAP = "magma_r"
+"""The policy's cells, by how many episodes ago the policy last went there: bright lately, dark long ago."""
 FRONTIER_COLOR = (0.0, 0.85, 1.0)
 """Cells new in the archive since the previous picture (cyan)."""
 DETACHED_COLOR = (1.0, 0.35, 0.0)
@@ -85,15 +90,13 @@ class TrainingRecorder:
         self.traces, self.starts, self.episodes, self.layers, self.paths = [], [], [], [], []
         self._known = None  # archive cells at the previous picture, per agent
         self._step_at = {}  # trainer.episode -> global step (exploration included) when it was reached
-        self._rows = 0  # evaluation rows of trainer.metrics already pictured
-        self.detached = {}  # evaluation episode -> the detached cells of each agent, as pictured
+        self.detached = {}  # episodes played at a picture -> the detached cells of each agent, as pictured
         self.curiosity = []  # per recorded episode (methods with curiosity): each agent's mean intrinsic reward
 
     def __call__(self, trainer) -> None:
-        self._detachment(trainer)  # the evaluation after the previous episode, if there was one
         self._step_at[trainer.episode] = trainer.env_steps + trainer.explore_steps
-        episode = trainer.episode - 1  # the episode that just ended
-        if episode % self.every:
+        done = trainer.episode  # episodes played, the one that just ended included
+        if done % self.every and done != trainer.config.episodes:
             return
         ep, game = trainer.last_episode, trainer.game
         visible = _visibility(ep["positions"], game.n_agents, game.config.view_radius)
@@ -102,12 +105,12 @@ class TrainingRecorder:
             trace = self._with_curiosity(trainer, trace)
         self.traces.append(trace)
         self.starts.append(ep["global_step"])
-        self.episodes.append(episode)
-        after = ep["global_step"] + len(ep["actions"])  # the frame where the episode ends
-        self._picture(trainer, episode, after)
+        self.episodes.append(done)  # on the episode timeline, episodes are counted from 1: this is the done-th
+        after = ep["global_step"] + len(ep["actions"])  # the frame where the episode ends and its phase starts
+        self._picture(trainer, done, self._step_at[done])  # after the phase: the archive holds its cells
         phase = ep["phase"]
         if phase is not None and phase["steps"] > 0:
-            self.paths.append((after, episode, phase["positions"][:, : game.n_agents]))
+            self.paths.append((after, done, phase["positions"][:, : game.n_agents]))
 
     def _with_curiosity(self, trainer, trace: EpisodeTrace) -> EpisodeTrace:
         """The episode's intrinsic rewards as the curiosity module sees them now, at the episode's end: the
@@ -123,33 +126,29 @@ class TrainingRecorder:
         self.curiosity.append(intrinsic.mean(axis=0))  # (A,): this episode's mean per step
         return replace(trace, extras={"intrinsic": intrinsic})
 
-    def _detachment(self, trainer) -> None:
-        """At a new evaluation: each agent's detached cells, as the newest metrics row counted them.
-
-        Between two evaluations the coverage's ``ever`` and ``recent`` stand still, so
-        they describe the newest row until the next one is written.
-        """
-        if len(trainer.metrics) == self._rows:
-            return
-        self._rows = len(trainer.metrics)
-        evaluation = trainer.metrics[-1]["episode"]
-        step = self._step_at.get(evaluation, trainer.env_steps + trainer.explore_steps)
-        coverage, size = trainer.coverage, trainer.config.goexplore.cell_size
-        self.detached[evaluation] = []
+    def _detached(self, trainer, done: int, step: int) -> None:
+        """Each agent's detached cells as the evaluation after episode ``done`` will count them: that
+        evaluation closes the coverage's interval (``interval_row``) before it counts, so the same is done
+        here to a copy (the trainer's coverage is not touched)."""
+        coverage, size = copy.deepcopy(trainer.coverage), trainer.config.goexplore.cell_size
+        coverage.interval_row(trainer.game.agent_names)
+        self.detached[done] = []
         for i, name in enumerate(trainer.game.agent_names):
             cells = coverage.detached_cells(i)
-            self.detached[evaluation].append(cells)
+            self.detached[done].append(cells)
             last = np.array([coverage.last_seen[i].get(c, -1) for c in sorted(cells)], dtype=float)
             self.layers.append(GridLayer(f"policy_cells/{name}/detached", step, _centers(cells, size), last, size,
-                                         color=DETACHED_COLOR, episode=evaluation, class_id=DETACHED_CELL))
+                                         color=DETACHED_COLOR, episode=done, class_id=DETACHED_CELL))
 
     def _picture(self, trainer, episode: int, step: int) -> None:
+        """The archive, the policy's cells and the detached cells after ``episode`` episodes, at ``step``."""
         size, last = trainer.config.goexplore.cell_size, float(trainer.config.episodes)
         names = trainer.game.agent_names
+        self._detached(trainer, episode, step)
         for i, name in enumerate(names):
             seen = trainer.coverage.last_seen[i]
             cells = sorted(seen)
-            age = episode - np.array([seen[c] for c in cells], dtype=float)
+            age = (episode - 1) - np.array([seen[c] for c in cells], dtype=float)  # 0: the episode just played
             self.layers.append(GridLayer(f"policy_cells/{name}", step, _centers(cells, size), age, size, vmin=0.0,
                                          vmax=last, colormap=POLICY_COLORMAP, episode=episode, class_id=POLICY_CELL))
         if trainer.explorer is None:
@@ -190,74 +189,102 @@ class TrainingRecorder:
     def write(self, path: str | Path, trainer) -> Path:
         """Write what was kept to ``path`` (an .rrd file), with :func:`training_blueprint` as its layout."""
         self._step_at[trainer.episode] = trainer.env_steps + trainer.explore_steps
-        self._detachment(trainer)  # the evaluation at the end of training
         scene = trainer.game.scene()
         paths = [PathLayer("exploration", step, points, episode) for step, episode, points in self.paths]
         archive = [layer.centers for layer in self.layers if layer.path.startswith("archive/") and len(layer.centers)]
         half = VIEW_BOUNDS_HALF if not archive else max(VIEW_BOUNDS_HALF, VIEW_MARGIN * np.abs(np.concatenate(archive)).max())
         layout = training_blueprint(scene, trainer.explorer is not None, trainer.config.episodes, half,
                                     has_curiosity=bool(self.curiosity))
-        legend = TextLayer("legend", legend_text(trainer.config.episodes, trainer.explorer is not None))
+        legend = TextLayer("legend", legend_text(trainer.config.episodes, trainer.explorer is not None, self.every))
         return write_episodes(path, scene, self.traces, global_steps=self.starts, episodes=self.episodes,
                               layers=self.layers + paths + self._metrics(trainer) + [legend],
                               recording_id=f"training/{trainer.config.method}/{trainer.config.seed}",
                               default_blueprint=layout)
 
 
-def legend_text(episodes: int, has_archive: bool) -> str:
-    """The legend beside the views: what each colour means, and its fixed scale."""
-    lines = ["## Legend", "", "Scales are fixed over the whole run. +y is up.", ""]
+def legend_text(episodes: int, has_archive: bool, every: int = 25) -> str:
+    """The legend beside the views: what each colour means, its fixed scale, and when the pictures are."""
+    lines = ["## Legend", "",
+             f"Pictures after every {every} episodes (the episode timeline counts the episodes played); all "
+             f"three rows show the same moment. Scales are fixed over the whole run. +y is up. Space plays.", ""]
     if has_archive:
-        lines += [f"- **Archive** ({ARCHIVE_COLORMAP}): episode the cell was found, 0 (dark) to {episodes} (bright).",
+        lines += [f"- **Archive** ({ARCHIVE_COLORMAP}): episode the cell was found, 0 (dark) to {episodes} (bright); "
+                  "the arena's part here, every cell in the *whole archive* tab.",
                   "- **Frontier** (cyan): cells new in the archive since the previous picture.",
                   "- **Exploration**: the phase after the recorded episode, in the agent's colour."]
-    lines += [f"- **Policy cells** ({POLICY_COLORMAP}): episodes since the policy last went there, "
-              f"0 (dark) to {episodes} (bright); arena cells only.",
-              "- **Detached cells** (orange): visited by the policy, but not in the recent window: "
+    lines += [f"- **Policy cells** (magma, reversed): episodes since the policy last went there, "
+              f"0 (bright) to {episodes} (dark); arena cells only.",
+              "- **Detached** (orange): visited by the policy, but not in the recent window: "
               "the cells that `detachment` counts (detachment = detached / cells ever).",
-              "- Agents: predators red, magenta, violet; the prey green; landmarks grey. Hover any disc for its name, class and value."]
+              "- Agents: predators red, magenta, violet; the prey green; landmarks grey. Hover any disc for its "
+              "name, class and value. The *curves* tab plots every evaluation."]
     return "\n".join(lines)
+
+
+OPEN_AT = 0.5
+"""Where in the run a viewer should open the training recording: the picture nearest this fraction of the
+episodes (:func:`open_at`). Rerun's blueprint has no setting for the time cursor, so the viewer helpers
+pass it (a ``#when=episode@...`` fragment in the web viewer's address, ``set_time_ctrl`` inline)."""
+
+
+def open_at(episodes: int, every: int = 25) -> int:
+    """The picture (episodes played, a multiple of ``every``) nearest ``OPEN_AT`` of a run of ``episodes``."""
+    return max(every, int(round(OPEN_AT * episodes / every)) * every)
 
 
 def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_half: float,
                        has_curiosity: bool = False) -> rrb.Blueprint:
-    """A row per agent: its archive (I-Go-Explore), its policy's cells and its detached cells in separate
-    views, then its detachment and cell counts; the legend on the right; the ``episode`` timeline."""
-    arena = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
-    wide = [-archive_half, archive_half]
+    """Made for a first look, in three tabs. **Pictures**: a column per agent and a row per idea (the
+    archive, the policy's cells, the detached cells), every view at the arena's scale, titles that begin
+    with what the row shows ("detached · predator 0"), and the legend beside them. **Curves**: per agent its
+    detachment, its cell counts and (with curiosity) its curiosity, as tall plots with their legends in a
+    corner. **Whole archive** (I-Go-Explore): each archive zoomed out to all its cells. The side panels start
+    collapsed and the timeline paused, on ``episode``."""
+    arena = rrb.VisualBounds2D(x_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], y_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF])
+    wide = rrb.VisualBounds2D(x_range=[-archive_half, archive_half], y_range=[-archive_half, archive_half])
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
-    # Twelve small views: the agents' and landmarks' name labels would cover the cells (and, zoomed out to the
-    # archive, each other). The legend names the colours; hovering a disc names it.
+    # Small views: the agents' and landmarks' name labels would cover the cells (and, zoomed out to the archive,
+    # each other). The legend names the colours; hovering a disc names it.
     unlabelled = [rr.Points2D.from_fields(show_labels=False)]
-    rows = []
-    for name, role in zip(scene.names[: scene.n_agents], role_names(scene)):
-        views = []
+    corner = rrb.PlotLegend(corner="LeftTop")
+    agents = list(zip(scene.names[: scene.n_agents], role_names(scene)))
+
+    def view(title: str, contents, bounds=arena) -> rrb.Spatial2DView:
+        return rrb.Spatial2DView(name=title, origin="world", contents=[*scenery, *contents], visual_bounds=bounds,
+                                 defaults=unlabelled)
+
+    columns = []
+    for name, role in agents:
+        rows = []
         if has_archive:
-            views.append(rrb.Spatial2DView(
-                name=f"{role}: archive ({ARCHIVE_COLORMAP}: episode found, 0-{episodes}), frontier (cyan)",
-                origin="world", contents=[*scenery, f"+ /world/archive/{name}", f"+ /world/frontier/{name}",
-                                          f"+ /world/exploration/{name}"],
-                visual_bounds=rrb.VisualBounds2D(x_range=wide, y_range=wide), defaults=unlabelled))
-        views.append(rrb.Spatial2DView(
-            name=f"{role}: policy cells ({POLICY_COLORMAP}: episodes since last visit, 0-{episodes})",
-            origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}"],
-            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena), defaults=unlabelled))
-        views.append(rrb.Spatial2DView(
-            name=f"{role}: detached cells (orange: visited, not recently)",
-            origin="world", contents=[*scenery, f"+ /world/policy_cells/{name}/detached"],
-            visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena), defaults=unlabelled))
+            rows.append(view(f"archive · {role}", [f"+ /world/archive/{name}", f"+ /world/frontier/{name}",
+                                                   f"+ /world/exploration/{name}"]))
+        rows.append(view(f"policy cells · {role}", [f"+ /world/policy_cells/{name}"]))
+        rows.append(view(f"detached · {role}", [f"+ /world/policy_cells/{name}/detached"]))
+        columns.append(rrb.Vertical(*rows))
+    pictures = rrb.Horizontal(*columns, rrb.TextDocumentView(name="Legend", origin="legend"),
+                              column_shares=[1] * len(agents) + [1], name="pictures")
+
+    curves = []
+    for name, role in agents:
         counts = [f"+ /metrics/{name}/{key}" for key in METRICS if key != "detachment"]
-        series = [rrb.TimeSeriesView(name=f"{role}: detachment", origin="metrics",
-                                     contents=[f"+ /metrics/{name}/detachment"]),
-                  rrb.TimeSeriesView(name=f"{role}: cells ever, recent" + (", archive size" if has_archive else ""),
-                                     origin="metrics", contents=counts)]
+        plots = [rrb.TimeSeriesView(name=f"detachment · {role}", origin="metrics",
+                                    contents=[f"+ /metrics/{name}/detachment"], plot_legend=corner),
+                 rrb.TimeSeriesView(name=f"cells · {role}", origin="metrics", contents=counts, plot_legend=corner)]
         if has_curiosity:
-            series.append(rrb.TimeSeriesView(name=f"{role}: curiosity (mean intrinsic reward per step)",
-                                             origin="metrics", contents=[f"+ /metrics/{name}/curiosity"]))
-        views.append(rrb.Vertical(*series))
-        rows.append(rrb.Horizontal(*views))
+            plots.append(rrb.TimeSeriesView(name=f"curiosity · {role}", origin="metrics",
+                                            contents=[f"+ /metrics/{name}/curiosity"], plot_legend=corner))
+        curves.append(rrb.Vertical(*plots))
+    tabs = [pictures, rrb.Horizontal(*curves, name="curves")]
+    if has_archive:
+        tabs.append(rrb.Horizontal(*[view(f"whole archive · {role}", [f"+ /world/archive/{name}",
+                                                                        f"+ /world/exploration/{name}"], wide)
+                                     for name, role in agents], name="whole archive"))
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*rows), rrb.TextDocumentView(name="Legend", origin="legend"),
-                       column_shares=[6, 1]),
-        rrb.TimePanel(timeline="episode"),
+        rrb.Tabs(*tabs, active_tab=0),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        # Collapsed to its play bar, so that the views keep the height; paused at the start of the timeline, the
+        # first picture (rerun's blueprint cannot place the time cursor: `open_at` is for the viewer helpers).
+        rrb.TimePanel(timeline="episode", play_state="paused", state="collapsed"),
     )

@@ -69,17 +69,26 @@ def serve_web(path: str | Path, wait: float = 30.0):
         server.wait(timeout=10)
 
 
-def show_inline(path: str | Path, width: int | str = "auto", height: int = 720) -> None:
-    """Display the viewer widget in a notebook cell, showing the recording in ``path`` (with its stored layout).
+def show_inline(path: str | Path, width: int | str = "auto", height: int = 720, when: tuple[str, int] | None = None):
+    """Display the viewer widget in a notebook cell, showing the recording in ``path`` with its stored layout;
+    ``when`` = (timeline, time) puts the time cursor there, paused (e.g. ``("episode", 250)``). Returns the widget.
 
-    The widget's JavaScript comes from this environment (``RERUN_NOTEBOOK_ASSET=serve-local``), not from
-    the internet. Never commit the cell's output."""
-    import rerun as rr
-
+    The file's bytes go to the widget of ``rerun-notebook`` as they are (``Viewer.send_rrd``), so the file is
+    the widget's only recording and its stored blueprint is the active one; logging it through a recording
+    stream instead would add an empty recording of its own, whose automatic layout would open first. The
+    widget's JavaScript comes from this environment (``RERUN_NOTEBOOK_ASSET=serve-local``), not from the
+    internet. Never commit the cell's output."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such recording")
     os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
-    rec = rr.RecordingStream("igx_lite", recording_id=f"inline/{path.stem}")
-    rec.log_file_from_path(path)
-    rec.notebook_show(width=width, height=height)
+    from IPython.display import display
+    from rerun_notebook import Viewer
+
+    viewer = Viewer(width=width, height=height)
+    display(viewer)
+    viewer.send_rrd(path.read_bytes())  # queued until the widget is drawn
+    if when is not None:
+        timeline, time_ = when
+        viewer.set_time_ctrl(timeline, sequence=int(time_), play=False)
+    return viewer
