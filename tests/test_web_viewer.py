@@ -1,15 +1,17 @@
-"""The committed training recording, opened in the web viewer in a real headless browser: its views appear.
+"""The committed recordings, opened in a real headless browser: what a reader needs is on screen, with no click.
 
-The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the check reads pixels: once
-the recording has streamed in, the screenshot must hold the detachment layer's warning colour, the archive's
-and the policy cells' colour maps and the prey's green, in the amounts that the default layout's views draw
-them. The viewer's own welcome page, without a recording, holds none of them (checked by hand: 0 orange,
-0 viridis and 0 green pixels, and 127 magma-like ones in its dark text; the recording's last frame: 535
-orange, 1,472 viridis, 2,751 magma, 28 green).
+The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the checks read pixels:
+- the training recording in the web viewer, at load (paused on its first picture): its archive rows at the
+  arena's scale and its policy cells, in the amounts of :data:`AT_LOAD`;
+- an episode recording in the web viewer: the arena's border spans at least :data:`ARENA_SHARE` of the width;
+- the training recording inline, in JupyterLab (``show_inline``), with its own layout, moved to episode 250 by
+  ``set_time_ctrl``: detached cells, archive, policy cells and the prey, in the amounts of :data:`ENOUGH`.
+Each of the first two fails on the recordings as they were before their layouts were made for a first look
+(measured: 1,260 archive and 874 policy pixels; 3 pixels of arena border).
 
 Chromium comes from Debian's ``chromium`` package (``.ci/run`` installs it when it is missing); without it
-the test is skipped and says so, except where ``IGX_REQUIRE_BROWSER=1`` (``.ci/run`` sets it): there a
-missing browser fails the test, so that a passing CI run means the viewer was seen.
+the browser tests are skipped and say so, except where ``IGX_REQUIRE_BROWSER=1`` (``.ci/run`` sets it): there a
+missing browser fails them, so that a passing CI run means the viewer was seen.
 """
 
 import base64
@@ -37,7 +39,8 @@ RECORDING = Path(os.environ.get("IGX_TRAINING_RECORDING", repository_root() / "d
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 REQUIRED = os.environ.get("IGX_REQUIRE_BROWSER") == "1"
 SECONDS = 240
-"""How long the recording may take to stream in and render (about 20-60 s on 2 idle cores)."""
+"""How long a recording may take to stream in and render (the training recording: about 110 s beside a 2-worker
+sweep on 2 cores)."""
 TOLERANCE = 0.06
 """How far (per RGB channel, in [0, 1]) a pixel may be from a colour and still count as it."""
 
@@ -52,11 +55,9 @@ def colormap_colors(name: str, low: float = 0.0, high: float = 1.0, n: int = 41)
 ENOUGH = {"detached cells (orange)": ((DETACHED_COLOR,), 300), "prey (green)": ((PREY_COLORS[0],), 15),
           "archive cells": (colormap_colors(ARCHIVE_COLORMAP), 700),
           "policy cells": (colormap_colors(POLICY_COLORMAP, high=0.8), 1500)}
-"""What -> (its colours, the fewest pixels of them that show the view is drawn; a detached cell is about
-5 x 5 pixels, the prey a disc of a few pixels in each arena view; the policy cells' map from 0.1 up, where
-it is no longer near the viewer's own dark greys). The agents' name labels are off in these
-small views, and the predators are not checked: at the frame the viewer ends on (the last), they are outside
-the arena views, and a few pixels each in the zoomed-out archive views."""
+"""What -> (its colours, the fewest pixels of them that show it is drawn), inline at episode 250: a detached
+cell is some 10 x 10 pixels at the arena's scale, the prey a disc of a few pixels in each arena view; the policy
+cells' map up to 0.8 of magma reversed, short of its black end, which the viewer's text and outlines would match."""
 
 
 def pixels_of(image: np.ndarray, colors) -> int:
