@@ -203,8 +203,27 @@ def write_episodes(
         raise write_error(path, err) from None
     finally:
         rec.disconnect()
-    atomic_write_bytes(path, data or b"", check=lambda tmp: verify_recording(tmp, path))
+    atomic_write_bytes(path, compact(data or b""), check=lambda tmp: verify_recording(tmp, path))
     return path
+
+
+def compact(data: bytes) -> bytes:
+    """The recording ``data`` with its chunks merged by ``rerun rrd optimize`` (rerun's own tool): one chunk per
+    logging call (``send_columns``) makes about a thousand small chunks in a training recording, and the viewer
+    loads many small chunks slowly (the training recording drew its views in 138 s as logged, 65 s compacted)."""
+    import subprocess
+    import tempfile
+
+    from igx_lite.viz.viewer import rerun_executable
+
+    with tempfile.TemporaryDirectory(prefix="igx_rrd_") as folder:
+        logged, merged = Path(folder) / "logged.rrd", Path(folder) / "merged.rrd"
+        logged.write_bytes(data)
+        done = subprocess.run([rerun_executable(), "rrd", "optimize", str(logged), "-o", str(merged)],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"rerun rrd optimize failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+        return merged.read_bytes()
 
 
 def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> None:
