@@ -158,7 +158,7 @@ def student_command(args: argparse.Namespace) -> int:
     written = write_student(out)
     exercises = {p.name for p in exercise_notebooks()}
     print(f"student edition: {len(written)} notebooks in {out} "
-          f"(with exercises: {', '.join(sorted(exercises))}); open them with `make lab` or jupyter lab {out}")
+          f"(with exercises: {', '.join(sorted(exercises))}); open them with: .venv/bin/jupyter lab {out}")
     return 0
 
 
