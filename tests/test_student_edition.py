@@ -69,3 +69,11 @@ def _defined(notebook):
 def test_a_student_edition_of_a_folder_without_notebooks_is_refused(tmp_path):
     with pytest.raises(FileNotFoundError, match="no notebooks"):
         editions.write_student(tmp_path / "out", source=tmp_path)
+
+
+def test_the_student_command_refuses_an_output_folder_whose_parent_is_missing(tmp_path, capsys):
+    from igx_lite.lab.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["student", "--out", str(tmp_path / "missing" / "student")])
+    assert done.value.code == 2 and "its parent folder does not exist" in capsys.readouterr().err
