@@ -156,11 +156,11 @@ def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
 EPISODES = Path(os.environ.get("IGX_EPISODE_RECORDING", repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"))
 ARENA_GREY = (128 / 255,) * 3
 """The arena's border (igx_lite.viz.recording.log_arena)."""
-ARENA_SHARE = 0.25
-"""The arena's border must span at least this share of the screenshot's width (1500 px): its view, about as
-wide as it is tall, holds 2/5 of the width once the side panels are collapsed, and the arena, [-1, 1] in
-bounds of [-1.5, 1.5], spans 2/3 of it. Bounded to every agent's reach instead (about +-10), as the
-recordings were before, it spanned about a twentieth."""
+ARENA_SHARE = 0.2
+"""The arena's border must span at least this share of the screenshot's width (1500 px): half of its view's
+width, the view holding 2/5 of the screenshot once the side panels are collapsed (the arena, [-1, 1] in bounds
+of [-1.5, 1.5], spans 2/3 of the view where the view's height allows; measured: 362 to 375 pixels). Bounded
+to every agent's reach instead (about +-10), as the recordings were before, it spanned 3 pixels."""
 
 
 def longest_run(image: np.ndarray, color) -> int:

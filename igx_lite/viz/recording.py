@@ -203,7 +203,13 @@ def write_episodes(
         raise write_error(path, err) from None
     finally:
         rec.disconnect()
-    atomic_write_bytes(path, compact(data or b""), check=lambda tmp: verify_recording(tmp, path))
+    try:
+        data = compact(data or b"")
+    except OSError as err:  # the compaction's scratch files: a full disk, `ulimit -f`
+        raise write_error(path, err.strerror or err) from None
+    except RuntimeError as err:
+        raise write_error(path, err) from None
+    atomic_write_bytes(path, data, check=lambda tmp: verify_recording(tmp, path))
     return path
 
 
