@@ -112,26 +112,31 @@ class Browser:
         self.process.wait(timeout=10)
 
 
+def wait_for(browser, tmp_path, measure, enough, failure) -> None:
+    """Take a screenshot every 5 s until ``enough(measure(image), image)``; after SECONDS fail with
+    ``failure(value, image)``, the last screenshot saved."""
+    deadline = time.monotonic() + SECONDS
+    while time.monotonic() < deadline:
+        time.sleep(5)
+        image = browser.screenshot()
+        value = measure(image)
+        if enough(value, image):
+            return
+    import matplotlib.image
+
+    matplotlib.image.imsave(tmp_path / "last.png", image)
+    pytest.fail(f"after {SECONDS} s {failure(value, image)}; last screenshot: {tmp_path / 'last.png'}")
+
+
 def watch(recording, tmp_path, measure, enough, failure) -> None:
-    """Open ``recording`` in the web viewer in headless Chromium and take a screenshot every 5 s until
-    ``enough(measure(image), image)``; after SECONDS fail with ``failure(value, image)``, the last screenshot saved."""
+    """Open ``recording`` in the web viewer in headless Chromium and :func:`wait_for` what it must show."""
     assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
     assert Path(recording).is_file(), f"{recording} is missing: python -m igx_lite reproduce"
     with serve_web(recording) as url:
         browser = Browser(tmp_path / "profile")
         try:
             browser.call("Page.navigate", url=url)
-            deadline = time.monotonic() + SECONDS
-            while time.monotonic() < deadline:
-                time.sleep(5)
-                image = browser.screenshot()
-                value = measure(image)
-                if enough(value, image):
-                    return
-            import matplotlib.image
-
-            matplotlib.image.imsave(tmp_path / "last.png", image)
-            pytest.fail(f"after {SECONDS} s {failure(value, image)}; last screenshot: {tmp_path / 'last.png'}")
+            wait_for(browser, tmp_path, measure, enough, failure)
         finally:
             browser.close()
 
@@ -266,18 +271,9 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
             run_cell(0)
             for stage, enough in (("layout", lambda c: c["archive cells"] >= 700 and c["policy cells"] >= 1500),
                                   ("episode 250", lambda c: all(c[w] >= n for w, (_, n) in ENOUGH.items()))):
-                deadline = time.monotonic() + SECONDS
-                while time.monotonic() < deadline:
-                    time.sleep(5)
-                    image = browser.screenshot()
-                    if enough(shown(image)):
-                        break
-                else:
-                    import matplotlib.image
-
-                    matplotlib.image.imsave(tmp_path / "last.png", image)
-                    pytest.fail(f"after {SECONDS} s ({stage}) the inline viewer shows {shown(image)} pixels, expected "
-                                f"at least { {w: n for w, (_, n) in ENOUGH.items()} }; last screenshot: {tmp_path / 'last.png'}")
+                wait_for(browser, tmp_path, shown, lambda counts, image: enough(counts),
+                         lambda counts, image: f"({stage}) the inline viewer shows {counts} pixels, expected at least "
+                                               f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
                 run_cell(1)  # the time cursor to episode 250, once the recording is in
         finally:
             browser.close()
