@@ -3,9 +3,11 @@
 import json
 
 import numpy as np
+from rerun.chunk import RrdReader
 
 from igx_lite.evader import FrozenPolicy
-from igx_lite.experiments.exp4 import ARMS, PREY_MODEL, arm_config, first_reliable_catch, reproduce_exp4, write_exp4_recordings
+from igx_lite.experiments.exp4 import (ARMS, PREY_MODEL, RECORDING, arm_config, first_reliable_catch, reproduce_exp4,
+                                      write_exp4_recordings)
 from igx_lite.train import Trainer
 from igx_lite.train_config import ROOT
 
@@ -41,10 +43,12 @@ def test_a_smoke_sweep_of_experiment_4_writes_its_runs_tables_and_verdict(tmp_pa
     assert "primary: I-Go-Explore (live) vs MADDPG" in text and "Holm" in text
     assert "experiment 4: 10 runs" in capsys.readouterr().out  # the up-front estimate
     recordings = sorted(p.name for p in (tmp_path / "exp4" / "recordings").iterdir())
-    assert recordings == ["ge_live.rrd", "maddpg.rrd"]  # the primary comparison's predators, as episodes
-    stamp = (tmp_path / "exp4" / "recordings" / "maddpg.rrd").stat().st_mtime_ns
-    write_exp4_recordings(tmp_path / "exp4")
-    assert (tmp_path / "exp4" / "recordings" / "maddpg.rrd").stat().st_mtime_ns == stamp, "a recording there is kept"
+    assert recordings == ["maddpg_vs_ge_live.rrd"]  # MADDPG's and Go-Explore (live)'s predators, side by side
+    path = tmp_path / "exp4" / RECORDING
+    roots = {chunk.entity_path.split("/")[1] for chunk in RrdReader(path).stream()}
+    assert {"maddpg", "go_explore_live", "catches"} <= roots, roots
+    stamp = path.stat().st_mtime_ns
+    assert write_exp4_recordings(tmp_path / "exp4") == [] and path.stat().st_mtime_ns == stamp, "a recording there is kept"
 
 
 DESIGN_CELLS_6A2B47E = ("5576d80e37bcb890", "20f241844b327697", "b678abebc1e73678", "cf2c04658c829643", "2e9feb66677445b1", "3f540b3a2a18e1ab", "6756ecbbe8aa933d", "47cb5a11cdb92671", "ce11c53b617ffd5a")

@@ -4,6 +4,7 @@ The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so th
 - the training recording in the web viewer, at load (paused on its first picture): its archive rows at the
   arena's scale and its policy cells, in the amounts of :data:`AT_LOAD`;
 - an episode recording in the web viewer: the arena's border spans at least :data:`ARENA_SHARE` of the width;
+- experiment 4's recording in the web viewer: both arms' arenas side by side, each border that wide;
 - the training recording inline, in JupyterLab (``show_inline``), with its own layout, moved to episode 250 by
   ``set_time_ctrl``: detached cells, archive, policy cells and the prey, in the amounts of :data:`ENOUGH`.
 Each of the first two fails on the recordings as they were before their layouts were made for a first look
@@ -188,6 +189,29 @@ def test_an_episode_recordings_arena_fills_its_view_in_the_web_viewer(tmp_path):
                              f"{ARENA_SHARE:.0%}")
 
 
+def long_runs(image: np.ndarray, color, length: int) -> int:
+    """The most horizontal runs of at least ``length`` pixels within TOLERANCE of ``color`` in any one row:
+    how many drawn lines that long lie side by side."""
+    near = np.all(np.abs(image[..., :3] - np.asarray(color)) < TOLERANCE, axis=-1)
+    best = 0
+    for row in near:
+        edges = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+        best = max(best, int(((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)) >= length).sum()))
+    return best
+
+
+COMPARISON = repository_root() / "data" / "exp4" / "recordings" / "maddpg_vs_ge_live.rrd"
+
+
+@pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
+def test_experiment_4s_recording_shows_both_arms_arenas_side_by_side_in_the_web_viewer(tmp_path):
+    """Two arena borders in one row, each at least ARENA_SHARE of the screenshot's width (measured: 350 px each
+    of 1500)."""
+    watch(COMPARISON, tmp_path, lambda image: long_runs(image, ARENA_GREY, round(ARENA_SHARE * image.shape[1])),
+          lambda n, image: n >= 2,
+          lambda n, image: f"{n} arena borders span {ARENA_SHARE:.0%} of the width side by side, expected 2")
+
+
 def test_the_viewer_helpers_name_a_missing_recording(tmp_path):
     from igx_lite.viz.viewer import show_inline, web_url
 
@@ -302,4 +326,4 @@ def test_every_notebook_viewer_cell_runs_with_show_viewer_on(monkeypatch):
         assert not [o for o in outputs if o.output_type == "error"], path.name
         widgets = [o for o in outputs if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
         assert len(widgets) == 1, (path.name, outputs)
-    assert found == {"00_the_game.ipynb": 1, "03_go_explore.ipynb": 2}, found
+    assert found == {"00_the_game.ipynb": 1, "03_go_explore.ipynb": 2, "07_experiment4.ipynb": 1}, found

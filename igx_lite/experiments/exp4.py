@@ -163,32 +163,34 @@ def reproduce_exp4(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
 
 
 RECORDED_ARMS = ("maddpg", "ge_live")
-"""The arms whose predators the recordings show: plain MADDPG and Go-Explore (live), the primary comparison."""
+"""The arms whose predators the recording shows: plain MADDPG and Go-Explore (live), the phases alone against
+no phases (a secondary comparison here, which experiment 5 replicates on fresh seeds)."""
+LABELS = {arm.folder: arm.label for arm in ARMS}
 RECORDED_SEED, RECORDED_EPISODES = 0, 10
 """Seed 0 of each arm (a run that keeps its model.pt), on the first 10 test seeds, the same for both."""
+RECORDING = "recordings/maddpg_vs_ge_live.rrd"
+"""Where in experiment 4's folder the recording lies."""
 
 
 def write_exp4_recordings(folder: Path) -> list[Path]:
-    """Test episodes of each RECORDED_ARMS arm's trained predators against the frozen prey, on the same test
-    seeds (``folder/recordings/<arm>.rrd``): open both in one viewer to compare them episode by episode.
-    Arms whose seed RECORDED_SEED keeps no model.pt are left out; a recording already there is kept (rerun
-    stamps each file it writes, so writing it again would change the committed bytes, not what they show):
-    delete it to write it again."""
+    """Test episodes of the RECORDED_ARMS arms' trained predators (seed RECORDED_SEED of each) against the
+    frozen prey, side by side in one recording (``folder/RECORDING``): episode k of both arms from the same test
+    seed, on the same frames (:func:`igx_lite.viz.comparison.write_comparison`). Nothing is written when an arm's
+    seed keeps no model.pt; a recording already there is kept (rerun stamps each file it writes, so writing it
+    again would change the committed bytes, not what they show): delete it to write it again."""
     from igx_lite.lab.run_folder import MODEL, load_model
     from igx_lite.rollout import play_episode
     from igx_lite.train_config import TEST_SEED
-    from igx_lite.viz.recording import write_episodes
+    from igx_lite.viz.comparison import write_comparison
 
-    written = []
-    for arm in RECORDED_ARMS:
-        run, path = folder / arm / f"seed_{RECORDED_SEED}", folder / "recordings" / f"{arm}.rrd"
-        if not (run / MODEL).exists() or path.exists():
-            continue
+    path, runs = folder / RECORDING, [folder / arm / f"seed_{RECORDED_SEED}" for arm in RECORDED_ARMS]
+    if path.exists() or not all((run / MODEL).exists() for run in runs):
+        return []
+    seeds, arms = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES), {}
+    for arm, run in zip(RECORDED_ARMS, runs):
         trainer = load_model(run)
-        game = trainer.eval_game
-        traces = [play_episode(game, trainer.learner.act, s) for s in range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)]
-        written.append(write_episodes(path, game.scene(), traces, recording_id=f"exp4/{arm}"))
-    return written
+        arms[LABELS[arm]] = [play_episode(trainer.eval_game, trainer.learner.act, s) for s in seeds]
+    return [write_comparison(path, trainer.eval_game.scene(), arms, recording_id="exp4/maddpg_vs_ge_live")]
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,

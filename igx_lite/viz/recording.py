@@ -73,7 +73,7 @@ VIEW_BOUNDS_HALF = 1.5
 VIEW_MARGIN = 1.05
 """The bounds reach this factor beyond the furthest agent."""
 
-Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see _times
+Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see episode_times
 
 # A closed polygon of unit radius around the origin: (VIEW_CIRCLE_POINTS + 1, 2),
 # the last corner repeating the first so that the outline closes exactly.
@@ -186,7 +186,7 @@ def write_episodes(
     # kept), read back before they take the file's name.
     rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
     try:
-        keys = _series_keys(traces)
+        keys = series_keys_of(traces)
         if default_blueprint is None:
             default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
         stream = rec.binary_stream()
@@ -203,8 +203,15 @@ def write_episodes(
         raise write_error(path, err) from None
     finally:
         rec.disconnect()
+    return save_recording(path, data or b"")
+
+
+def save_recording(path: Path, data: bytes) -> Path:
+    """Compact the recording ``data`` (:func:`compact`) and write it to ``path``: beside it under a temporary
+    name, read back (:func:`~igx_lite.viz.recording_checks.verify_recording`), then renamed. Any failure is a
+    :class:`~igx_lite.checkpoint.WriteError` that names the file, the previous one kept."""
     try:
-        data = compact(data or b"")
+        data = compact(data)
     except OSError as err:  # the compaction's scratch files: a full disk, `ulimit -f`
         raise write_error(path, err.strerror or err) from None
     except RuntimeError as err:
@@ -232,22 +239,23 @@ def compact(data: bytes) -> bytes:
         return merged.read_bytes()
 
 
-def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> None:
+def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str], root: str = "") -> None:
     """Everything that never changes, logged once as static: the arena and every style.
 
-    ``series_keys``: the reward series, ``"extrinsic"`` and the keys of the traces' extras.
+    ``series_keys``: the reward series, ``"extrinsic"`` and the keys of the traces' extras; ``root``: a prefix
+    of every entity (see :func:`log_episode`).
     """
     log_legend(rec)
-    log_arena(rec)
+    log_arena(rec, root)
     rgb = _rgb8(np.concatenate([agent_colors(scene), scene.colors[scene.n_agents :]]))  # (n_entities, 3)
     alpha = np.full((len(rgb), 1), round(255 * VIEW_ALPHA), np.uint8)
     faded = np.concatenate([rgb, alpha], axis=1)  # (n_entities, 4) RGBA
     roles = role_names(scene)
     for i, name in enumerate(scene.names):
         if i < scene.n_agents:
-            entity, label, class_id = f"world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
+            entity, label, class_id = f"{root}world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
         else:
-            entity, label, class_id = f"world/landmarks/{name}", None, LANDMARK  # hover names it; labels overlap
+            entity, label, class_id = f"{root}world/landmarks/{name}", None, LANDMARK  # hover names it; labels overlap
         style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id,
                                         show_labels=label is not None)
         rec.log(entity, style, static=True)
@@ -255,12 +263,12 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str]) -> 
         if scene.view_radius is not None:
             ring = scene.view_radius * UNIT_CIRCLE  # around the origin; log_view_circles moves it
             ring_style = rr.LineStrips2D([ring], radii=VIEW_LINE, colors=faded[i])
-            rec.log(f"world/view/{name}", ring_style, static=True)
+            rec.log(f"{root}world/view/{name}", ring_style, static=True)
         trail_style = rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i])
-        rec.log(f"world/trails/{name}", trail_style, static=True)
+        rec.log(f"{root}world/trails/{name}", trail_style, static=True)
         for key in series_keys:
-            rec.log(f"rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
-        rec.log(f"episode/return/{name}", rr.SeriesPoints(colors=rgb[i], names=f"{roles[i]} return", markers="circle",
+            rec.log(f"{root}rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
+        rec.log(f"{root}episode/return/{name}", rr.SeriesPoints(colors=rgb[i], names=f"{roles[i]} return", markers="circle",
                                                           marker_sizes=4.0), static=True)
 
 
@@ -279,40 +287,42 @@ def log_legend(rec: rr.RecordingStream, classes=CLASSES) -> None:
     rec.log("/", context, static=True)
 
 
-def log_arena(rec: rr.RecordingStream) -> None:
+def log_arena(rec: rr.RecordingStream, root: str = "") -> None:
     """The square the prey should stay in, as a closed outline."""
     h = ARENA_HALF
     square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-    rec.log("world/arena", rr.LineStrips2D([square], radii=ARENA_LINE, colors=[128, 128, 128]), static=True)
+    rec.log(f"{root}world/arena", rr.LineStrips2D([square], radii=ARENA_LINE, colors=[128, 128, 128]), static=True)
 
 
-def log_episode(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, start: int, episode: int) -> None:
-    """One episode, every entity at once (``send_columns``: one call per entity, not per frame)."""
+def log_episode(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, start: int, episode: int,
+                root: str = "") -> None:
+    """One episode, every entity at once (``send_columns``: one call per entity, not per frame), its entities
+    under ``root`` (e.g. ``"maddpg/"``: ``maddpg/world/agents/...``; none by default)."""
     frames = np.arange(trace.length + 1)  # 0..T, frame 0 is the reset
-    log_agents(rec, scene, trace, _times(start, episode, frames))
-    log_landmarks(rec, scene, trace, _times(start, episode, frames[:1]))
-    log_view_circles(rec, scene, trace, _times(start, episode, frames))
-    log_trails(rec, scene, trace, _times(start, episode, frames))
-    log_rewards(rec, scene, trace, _times(start, episode, frames[1:]))
-    log_returns(rec, scene, trace, _times(start, episode, frames[-1:]))
+    log_agents(rec, scene, trace, episode_times(start, episode, frames), root)
+    log_landmarks(rec, scene, trace, episode_times(start, episode, frames[:1]), root)
+    log_view_circles(rec, scene, trace, episode_times(start, episode, frames), root)
+    log_trails(rec, scene, trace, episode_times(start, episode, frames), root)
+    log_rewards(rec, scene, trace, episode_times(start, episode, frames[1:]), root)
+    log_returns(rec, scene, trace, episode_times(start, episode, frames[-1:]), root)
 
 
-def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_agents(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """Each agent's position at every frame (its radius and colour are static)."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         positions = view_xy(trace.positions[:, i])  # (T + 1, 2): one point per frame
         columns = rr.Points2D.columns(positions=positions)
-        rec.send_columns(f"world/agents/{name}", indexes=times, columns=columns)
+        rec.send_columns(f"{root}world/agents/{name}", indexes=times, columns=columns)
 
 
-def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_landmarks(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """Each landmark's position, once, at the episode's reset: landmarks never move within it."""
     for j in range(scene.n_agents, len(scene.names)):
         columns = rr.Points2D.columns(positions=view_xy(trace.positions[:1, j]))  # (1, 2)
-        rec.send_columns(f"world/landmarks/{scene.names[j]}", indexes=times, columns=columns)
+        rec.send_columns(f"{root}world/landmarks/{scene.names[j]}", indexes=times, columns=columns)
 
 
-def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """Move each agent's view ring with it; none if the agents see everything.
 
     The ring itself is static, centred on the origin (:func:`log_scene`); each
@@ -325,35 +335,35 @@ def log_view_circles(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace,
         xy = view_xy(trace.positions[:, i])  # (T + 1, 2)
         xyz = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)  # transforms are 3D; z = 0
         columns = rr.Transform3D.columns(translation=xyz)
-        rec.send_columns(f"world/view/{name}", indexes=times, columns=columns)
+        rec.send_columns(f"{root}world/view/{name}", indexes=times, columns=columns)
 
 
-def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_trails(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """At frame t, one strip through the agent's positions at frames max(0, t - TRAIL_FRAMES + 1)..t."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         path = view_xy(trace.positions[:, i])  # (T + 1, 2)
         strips = [path[max(0, t - TRAIL_FRAMES + 1) : t + 1] for t in range(len(path))]  # one strip per frame
         columns = rr.LineStrips2D.columns(strips=strips)
-        rec.send_columns(f"world/trails/{name}", indexes=times, columns=columns)
+        rec.send_columns(f"{root}world/trails/{name}", indexes=times, columns=columns)
 
 
-def log_rewards(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_rewards(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """Each agent's rewards at frames 1..T: ``rewards[t - 1]`` was received on the step into frame t."""
     series = {"extrinsic": trace.rewards, **trace.extras}  # each (T, n_agents)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         for key, values in series.items():
             columns = rr.Scalars.columns(scalars=values[:, i])  # (T,)
-            rec.send_columns(f"rewards/{name}/{key}", indexes=times, columns=columns)
+            rec.send_columns(f"{root}rewards/{name}/{key}", indexes=times, columns=columns)
 
 
-def log_returns(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times) -> None:
+def log_returns(rec: rr.RecordingStream, scene: Scene, trace: EpisodeTrace, times: Times, root: str = "") -> None:
     """Each agent's episode return (sum of extrinsic rewards), at the episode's last frame."""
     for i, name in enumerate(scene.names[: scene.n_agents]):
         columns = rr.Scalars.columns(scalars=trace.returns[i : i + 1])  # (1,)
-        rec.send_columns(f"episode/return/{name}", indexes=times, columns=columns)
+        rec.send_columns(f"{root}episode/return/{name}", indexes=times, columns=columns)
 
 
-def _times(start: int, episode: int, steps: np.ndarray) -> Times:
+def episode_times(start: int, episode: int, steps: np.ndarray) -> Times:
     """The three timelines for the frames ``steps`` of an episode starting at ``global_step = start``."""
     return [
         rr.TimeColumn("global_step", sequence=start + steps),
@@ -362,7 +372,7 @@ def _times(start: int, episode: int, steps: np.ndarray) -> Times:
     ]
 
 
-def _series_keys(traces: list[EpisodeTrace]) -> list[str]:
+def series_keys_of(traces: list[EpisodeTrace]) -> list[str]:
     """``"extrinsic"``, then every extras key of any trace, in order of first appearance."""
     keys = {"extrinsic": None}
     for trace in traces:
