@@ -151,10 +151,10 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
             assert names.count(f"{view} · {role}") == 1, (role, view)  # what the view shows first, then whose
     assert "Legend" in names
     assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == [["episode"]]
-    collapsed, paused = rrb.components.PanelState.Collapsed.value, rrb.components.PlayState.Paused.value
+    collapsed, following = rrb.components.PanelState.Collapsed.value, rrb.components.PlayState.Following.value
     assert parts["/blueprint_panel"]["PanelBlueprint:state"] == [[collapsed]]
     assert parts["/selection_panel"]["PanelBlueprint:state"] == [[collapsed]]
-    assert parts["/time_panel"]["TimePanelBlueprint:play_state"] == [[paused]]
+    assert parts["/time_panel"]["TimePanelBlueprint:play_state"] == [[following]]  # opens on the last picture
     queries = [q for p in parts.values() for q in p.get("ViewContents:query", [[]])[0]]
     assert "+ /world/policy_cells/agent_0/detached" in queries and "+ /world/policy_cells/agent_0" in queries
     unlabelled = [p for entity, p in parts.items() if entity.endswith("/defaults") and p.get("Points2D:show_labels") == [[False]]]

@@ -1,8 +1,8 @@
 """The committed recordings, opened in a real headless browser: what a reader needs is on screen, with no click.
 
 The viewer draws on a canvas (WebGL, here Chromium's software rasteriser), so the checks read pixels:
-- the training recording in the web viewer, at load (paused on its first picture): its archive rows at the
-  arena's scale and its policy cells, in the amounts of :data:`AT_LOAD`;
+- the training recording in the web viewer, at load (on its last picture): its archive rows at the arena's
+  scale, its policy cells and its detached cells, in the amounts of :data:`AT_LOAD`;
 - an episode recording in the web viewer: the arena's border spans at least :data:`ARENA_SHARE` of the width;
 - experiment 4's recording in the web viewer: both arms' arenas side by side, each border that wide;
 - the training recording inline, in JupyterLab (``show_inline``), with its own layout, moved to episode 250 by
@@ -143,11 +143,14 @@ def watch(recording, tmp_path, measure, enough, failure) -> None:
 
 
 AT_LOAD = {"archive cells": (colormap_colors(ARCHIVE_COLORMAP), 5000),
-           "policy cells": (colormap_colors(POLICY_COLORMAP, high=0.8), 1500)}
-"""At load, with no click: the viewer opens paused on the first picture (25 episodes), where nothing is
-detached yet. Its archive rows are drawn at the arena's scale, a cell about 10 pixels across: at least 5,000
-pixels of the archive's colours. The recording before this layout opened on its last frame, its archive views
-zoomed out to the whole archive (each cell a pixel or two): 1,472 such pixels, and it fails here."""
+           "policy cells": (colormap_colors(POLICY_COLORMAP, high=0.8), 1500),
+           "detached cells (orange)": ((DETACHED_COLOR,), 500)}
+"""At load, with no click: the viewer opens on the last picture (500 episodes), following, where detachment has
+built up. Its archive rows are drawn at the arena's scale, a cell about 10 pixels across: at least 5,000 pixels
+of the archive's colours; and the detached cells (measured: about 1,200 orange pixels). The recording before
+this layout opened on its last frame with its archive views zoomed out to the whole archive (each cell a pixel
+or two): 1,472 archive pixels, and it fails here; opened paused, on its first picture (25 episodes), nothing
+is detached yet: 0 orange pixels, and it fails too."""
 
 
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")

@@ -206,7 +206,8 @@ def legend_text(episodes: int, has_archive: bool, every: int = 25) -> str:
     """The legend beside the views: what each colour means, its fixed scale, and when the pictures are."""
     lines = ["## Legend", "",
              f"Pictures after every {every} episodes (the episode timeline counts the episodes played); all "
-             f"three rows show the same moment. Scales are fixed over the whole run. +y is up. Space plays.", ""]
+             f"three rows show the same moment. Scales are fixed over the whole run. +y is up. The viewer opens on "
+             f"the last picture: click the time bar below to go back, then Space plays.", ""]
     if has_archive:
         lines += [f"- **Archive** ({ARCHIVE_COLORMAP}): episode the cell was found, 0 (dark) to {episodes} (bright); "
                   "the arena's part here, every cell in the *whole archive* tab.",
@@ -223,8 +224,9 @@ def legend_text(episodes: int, has_archive: bool, every: int = 25) -> str:
 
 OPEN_AT = 0.5
 """Where in the run a viewer should open the training recording: the picture nearest this fraction of the
-episodes (:func:`open_at`). Rerun's blueprint has no setting for the time cursor, so the viewer helpers
-pass it (a ``#when=episode@...`` fragment in the web viewer's address, ``set_time_ctrl`` inline)."""
+episodes (:func:`open_at`). Rerun's blueprint can open a recording on its first frame (paused) or its last
+(following), with no setting for a time between: the stored layout opens on the last picture, and inline the
+widget's ``set_time_ctrl`` moves the cursor here (notebook 03)."""
 
 
 def open_at(episodes: int, every: int = 25) -> int:
@@ -239,7 +241,7 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     with what the row shows ("detached · predator 0"), and the legend beside them. **Curves**: per agent its
     detachment, its cell counts and (with curiosity) its curiosity, as tall plots with their legends in a
     corner. **Whole archive** (I-Go-Explore): each archive zoomed out to all its cells. The side panels start
-    collapsed and the timeline paused, on ``episode``."""
+    collapsed, and the timeline on ``episode``, following: the viewer opens on the last picture."""
     arena = rrb.VisualBounds2D(x_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], y_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF])
     wide = rrb.VisualBounds2D(x_range=[-archive_half, archive_half], y_range=[-archive_half, archive_half])
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
@@ -284,7 +286,9 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
         rrb.Tabs(*tabs, active_tab=0),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        # Collapsed to its play bar, so that the views keep the height; paused at the start of the timeline, the
-        # first picture (rerun's blueprint cannot place the time cursor: `open_at` is for the viewer helpers).
-        rrb.TimePanel(timeline="episode", play_state="paused", state="collapsed"),
+        # Collapsed to its play bar, so that the views keep the height. Following: the viewer opens on the last
+        # picture, where detachment has built up; a file adds nothing once loaded, so it stands still there
+        # (paused, it would open on the first picture, where nothing is detached yet; rerun's blueprint cannot
+        # place the time cursor anywhere between: `open_at` is for the inline viewer).
+        rrb.TimePanel(timeline="episode", play_state="following", state="collapsed"),
     )
