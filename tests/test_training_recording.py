@@ -157,8 +157,11 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     assert parts["/time_panel"]["TimePanelBlueprint:play_state"] == [[following]]  # opens on the last picture
     queries = [q for p in parts.values() for q in p.get("ViewContents:query", [[]])[0]]
     assert "+ /world/policy_cells/agent_0/detached" in queries and "+ /world/policy_cells/agent_0" in queries
-    unlabelled = [p for entity, p in parts.items() if entity.endswith("/defaults") and p.get("Points2D:show_labels") == [[False]]]
-    assert len(unlabelled) == 4 * 4  # the maps (3 per agent, and its whole archive) draw no name labels over their cells
+    # The maps (3 per agent, and its whole archive: 16 views) draw no agent's name label over their cells: an
+    # override for each of the 4 agents in each view (a view default would lose to the agent's own label).
+    unlabelled = [entity for entity, p in parts.items() if "/overrides/world/agents/" in entity
+                  and p.get("Points2D:show_labels") == [[False]]]
+    assert len(unlabelled) == 16 * 4, len(unlabelled)
 
 
 def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detachment(tmp_path):

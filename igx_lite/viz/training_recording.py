@@ -245,15 +245,16 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     arena = rrb.VisualBounds2D(x_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], y_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF])
     wide = rrb.VisualBounds2D(x_range=[-archive_half, archive_half], y_range=[-archive_half, archive_half])
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
-    # Small views: the agents' and landmarks' name labels would cover the cells (and, zoomed out to the archive,
-    # each other). The legend names the colours; hovering a disc names it.
-    unlabelled = [rr.Points2D.from_fields(show_labels=False)]
-    corner = rrb.PlotLegend(corner="LeftTop")
+    # Small views: the agents' name labels would cover the cells (and, zoomed out to the archive, each other).
+    # The legend names the colours; hovering a disc names it. An override, not a view default: each agent's
+    # own style asks for its label (igx_lite.viz.recording.log_scene), and an entity's own value wins over a default.
     agents = list(zip(scene.names[: scene.n_agents], role_names(scene)))
+    unlabelled = {f"world/agents/{name}": [rr.Points2D.from_fields(show_labels=False)] for name, _ in agents}
+    corner = rrb.PlotLegend(corner="LeftTop")
 
     def view(title: str, contents, bounds=arena) -> rrb.Spatial2DView:
         return rrb.Spatial2DView(name=title, origin="world", contents=[*scenery, *contents], visual_bounds=bounds,
-                                 defaults=unlabelled)
+                                 overrides=unlabelled)
 
     columns = []
     for name, role in agents:
