@@ -113,16 +113,18 @@ class Browser:
         self.process.wait(timeout=10)
 
 
-def wait_for(browser, tmp_path, measure, enough, failure) -> None:
-    """Take a screenshot every 5 s until ``enough(measure(image), image)``; after SECONDS fail with
-    ``failure(value, image)``, the last screenshot saved."""
-    deadline = time.monotonic() + SECONDS
-    while time.monotonic() < deadline:
-        time.sleep(5)
+def wait_for(browser, tmp_path, measure, enough, failure) -> float:
+    """Take a screenshot every 2 s until ``enough(measure(image), image)``, and return the seconds that took
+    (printed: ``pytest -s`` shows them); after SECONDS fail with ``failure(value, image)``, the last screenshot
+    saved."""
+    start = time.monotonic()
+    while time.monotonic() < start + SECONDS:
+        time.sleep(2)
         image = browser.screenshot()
         value = measure(image)
         if enough(value, image):
-            return
+            print(f"on screen after {time.monotonic() - start:.0f} s: {value}")
+            return time.monotonic() - start
     import matplotlib.image
 
     matplotlib.image.imsave(tmp_path / "last.png", image)
