@@ -10,9 +10,9 @@ import rerun.blueprint as rrb
 
 from igx_lite.env import CATCH_REWARD, GameConfig, TagGame
 from igx_lite.rollout import play_episode, random_policy
-from igx_lite.viz.comparison import arm_root, write_comparison
+from igx_lite.viz.comparison import FALLBACK_COLORS, arm_colors, arm_root, write_comparison
 from igx_lite.viz.palette import method_color
-from igx_lite.viz.recording import VIEW_BOUNDS_HALF
+from igx_lite.viz.recording import VIEW_BOUNDS_HALF, view_half
 from test_recording import blueprint_views, one_each, read, rgba, view_bounds
 
 STEPS = 10
@@ -91,12 +91,33 @@ def test_a_zoomed_out_view_per_arm_appears_only_when_an_agent_leaves_the_arenas_
     names = list(view_bounds(blueprint_views(path)))
     far = dataclasses.replace(a[0], positions=a[0].positions.copy())
     far.positions[4, 0] = [6.0, -3.0]
-    if max(np.abs(t.positions[:, : scene.n_agents]).max() for t in a + b) <= VIEW_BOUNDS_HALF:
-        assert not any("zoomed out" in n for n in names)
+    assert view_half(a + b, scene.n_agents) == VIEW_BOUNDS_HALF  # random play from these resets stays in view
+    assert not any("zoomed out" in n for n in names)
     bounds = view_bounds(blueprint_views(write_comparison(tmp_path / "far.rrd", scene, {"MADDPG": [far, *a[1:]],
                                                                                         "Go-Explore (live)": b})))
     zoomed = {n: b for n, b in bounds.items() if "zoomed out" in n}
     assert len(zoomed) == 2 and all(b["x_range"][1] >= 6.0 for b in zoomed.values())
+
+
+def test_episode_k_of_every_arm_starts_on_the_same_frame_when_lengths_differ(tmp_path):
+    scene, a = arm(1, steps=10)
+    _, b = arm(2, steps=6)
+    temporal, _ = read(write_comparison(tmp_path / "lengths.rrd", scene, {"MADDPG": a, "Go-Explore": b}))
+    agent = scene.names[0]
+    long_, short = (temporal[f"/{root}world/agents/{agent}"]["global_step"] for root in ("maddpg/", "go_explore/"))
+    assert long_ == list(range(33))  # 11 frames per episode, one after another
+    assert short == [11 * k + t for k in range(3) for t in range(7)]  # 7 frames each, from the same starts
+    ends = temporal["/catches/per_episode/go_explore"]["global_step"]
+    assert ends == [6, 17, 28]  # the shorter arm's last frames
+
+
+def test_arms_take_their_methods_colours_else_one_colour_each_by_position():
+    assert arm_colors(["MADDPG", "Go-Explore (live)"]) == {"MADDPG": method_color("MADDPG"),
+                                                          "Go-Explore (live)": method_color("Go-Explore (live)")}
+    labels = ["MADDPG", "Matched continuation"]  # the second names no method
+    assert arm_colors(labels) == dict(zip(labels, FALLBACK_COLORS))
+    labels = ["Go-Explore (live)", "Go-Explore (live), prey never a driver"]  # one method's colour twice
+    assert len(set(arm_colors(labels).values())) == 2
 
 
 @pytest.mark.parametrize("arms, message", [
@@ -105,6 +126,8 @@ def test_a_zoomed_out_view_per_arm_appears_only_when_an_agent_leaves_the_arenas_
     (lambda a, b: {"MADDPG": a, "maddpg!": b}, "name the same entities"),
     (lambda a, b: {"MADDPG": a, "(!)": b}, "holds no letter or digit"),
     (lambda a, b: {"MADDPG": a, "Go-Explore": [b[1], b[0], b[2]]}, "episode 0 starts from reset seed 0"),
+    (lambda a, b: {"MADDPG": a, "Go-Explore": [dataclasses.replace(t, seed=None) for t in b]}, "without a reset seed"),
+    (lambda a, b: {"MADDPG": a, "Go-Explore": []}, "arm 'Go-Explore': traces is empty"),
 ])
 def test_bad_arms_raise_one_clear_error_and_write_nothing(arms, message, tmp_path):
     scene, a = arm(1)

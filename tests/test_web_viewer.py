@@ -123,8 +123,9 @@ def wait_for(browser, tmp_path, measure, enough, failure) -> float:
         image = browser.screenshot()
         value = measure(image)
         if enough(value, image):
-            print(f"on screen after {time.monotonic() - start:.0f} s: {value}")
-            return time.monotonic() - start
+            seconds = time.monotonic() - start
+            print(f"on screen after {seconds:.0f} s: {value}")
+            return seconds
     import matplotlib.image
 
     matplotlib.image.imsave(tmp_path / "last.png", image)

@@ -177,7 +177,8 @@ def write_exp4_recordings(folder: Path) -> list[Path]:
     frozen prey, side by side in one recording (``folder/RECORDING``): episode k of both arms from the same test
     seed, on the same frames (:func:`igx_lite.viz.comparison.write_comparison`). Nothing is written when an arm's
     seed keeps no model.pt; a recording already there is kept (rerun stamps each file it writes, so writing it
-    again would change the committed bytes, not what they show): delete it to write it again."""
+    again would change the committed bytes, not what they show): delete it to write it again. Returns the
+    files written: that one, or none."""
     from igx_lite.lab.run_folder import MODEL, load_model
     from igx_lite.rollout import play_episode
     from igx_lite.train_config import TEST_SEED
@@ -186,11 +187,12 @@ def write_exp4_recordings(folder: Path) -> list[Path]:
     path, runs = folder / RECORDING, [folder / arm / f"seed_{RECORDED_SEED}" for arm in RECORDED_ARMS]
     if path.exists() or not all((run / MODEL).exists() for run in runs):
         return []
-    seeds, arms = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES), {}
+    test_seeds, arms, scenes = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES), {}, []
     for arm, run in zip(RECORDED_ARMS, runs):
         trainer = load_model(run)
-        arms[LABELS[arm]] = [play_episode(trainer.eval_game, trainer.learner.act, s) for s in seeds]
-    return [write_comparison(path, trainer.eval_game.scene(), arms, recording_id="exp4/maddpg_vs_ge_live")]
+        arms[LABELS[arm]] = [play_episode(trainer.eval_game, trainer.learner.act, s) for s in test_seeds]
+        scenes.append(trainer.eval_game.scene())
+    return [write_comparison(path, scenes[0], arms, recording_id=f"exp4/{Path(RECORDING).stem}")]
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,

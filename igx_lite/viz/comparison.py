@@ -5,9 +5,14 @@ agents played from the same resets, and writes one ``.rrd`` file in which the ar
 
 * ``<arm>/world/...``: each arm's arena, laid out as in :mod:`igx_lite.viz.recording` (agents, landmarks,
   view rings, trails), one view per arm, side by side, every view bounded to the arena plus a margin;
-* ``<arm>/rewards/...``, ``<arm>/episode/return/...``: each arm's rewards and returns, as there;
+* ``<arm>/rewards/...``, ``<arm>/episode/return/...``: each arm's rewards and returns, as there (logged, for
+  hovering and queries; the layout shows the catches instead);
 * ``catches/so_far/<arm>``: the catches of the episode up to each frame, one line per arm, in the arm's
-  colour (:func:`igx_lite.viz.palette.method_color`); ``catches/per_episode/<arm>``: one point per episode.
+  colour (:func:`arm_colors`: its method's); ``catches/per_episode/<arm>``: one point per episode;
+* when an agent leaves the arena's view, a small zoomed-out view per arm, beside the plots, bounded to every
+  agent of every frame.
+
+``<arm>`` is the arm's label in lower case (:func:`arm_root`: "Go-Explore (live)" -> ``go_explore_live``).
 
 Episode k of every arm starts on the same frame of the ``global_step`` timeline, so that pausing anywhere
 shows the arms at the same step of the same episode. A catch is a predator-prey contact on one step
@@ -43,6 +48,22 @@ def arm_root(label: str) -> str:
     return slug + "/"
 
 
+FALLBACK_COLORS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74))
+"""Colours by position, for arms whose labels name no method of the kit or share a method's colour."""
+
+
+def arm_colors(labels: Sequence[str]) -> dict[str, tuple[float, float, float]]:
+    """Each arm's colour: its method's (:func:`igx_lite.viz.palette.method_color`) where every label names a
+    method and no two share a colour; else :data:`FALLBACK_COLORS`, by position."""
+    try:
+        colors = {label: method_color(label) for label in labels}
+    except ValueError:  # a label that names no method, e.g. "Matched continuation"
+        colors = {}
+    if len(set(colors.values())) < len(labels):
+        colors = {label: FALLBACK_COLORS[k % len(FALLBACK_COLORS)] for k, label in enumerate(labels)}
+    return colors
+
+
 def check_arms(scene: Scene, arms: Mapping[str, Sequence[EpisodeTrace]]) -> dict[str, list[EpisodeTrace]]:
     """The arms as lists, after checking that there are at least two, with distinct entity prefixes, each
     with the same number of episodes, episode k of each from the same reset seed."""
@@ -53,8 +74,14 @@ def check_arms(scene: Scene, arms: Mapping[str, Sequence[EpisodeTrace]]) -> dict
     if len(set(roots)) < len(roots):
         raise ValueError(f"the arm labels {list(arms)} name the same entities ({roots}): make them differ in a "
                          "letter or digit")
-    for traces in arms.values():
-        check_traces(scene, traces)
+    for label, traces in arms.items():
+        try:
+            check_traces(scene, traces)
+        except ValueError as err:
+            raise ValueError(f"arm {label!r}: {err}") from None
+        if any(t.seed is None for t in traces):
+            raise ValueError(f"arm {label!r} has an episode without a reset seed (seed=None): a comparison shows the "
+                             "arms from the same resets, so every episode needs one (play_episode(game, policy, seed))")
     counts = {label: len(traces) for label, traces in arms.items()}
     if len(set(counts.values())) > 1:
         raise ValueError(f"the arms hold different numbers of episodes, {counts}; a comparison plays episode k of "
@@ -69,7 +96,7 @@ def check_arms(scene: Scene, arms: Mapping[str, Sequence[EpisodeTrace]]) -> dict
     return arms
 
 
-def comparison_blueprint(scene: Scene, labels: Sequence[str], half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
+def comparison_blueprint(labels: Sequence[str], half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
     """The layout: one arena per arm across the top, each filling its view (``[-VIEW_BOUNDS_HALF,
     VIEW_BOUNDS_HALF]^2``); below them the catches so far in the episode and the catches per episode, every
     arm in one plot of each, and, when an agent leaves those bounds, a zoomed-out view per arm
@@ -113,11 +140,12 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
     rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
     try:
         stream = rec.binary_stream()
-        rec.send_blueprint(comparison_blueprint(scene, list(arms), half), make_active=True, make_default=True)
+        rec.send_blueprint(comparison_blueprint(list(arms), half), make_active=True, make_default=True)
+        colors = arm_colors(list(arms))
         for label, traces in arms.items():
             root = arm_root(label)
-            log_scene(rec, scene, series_keys_of(traces), root)
-            log_catches_style(rec, label)
+            log_scene(rec, scene, series_keys_of(traces), root)  # (each arm logs the same legend at the root)
+            log_catches_style(rec, label, colors[label])
             for episode, (trace, start) in enumerate(zip(traces, starts)):
                 log_episode(rec, scene, trace, int(start), episode, root)
                 log_catches(rec, label, trace, int(start), episode)
@@ -129,9 +157,9 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
     return save_recording(path, data or b"")
 
 
-def log_catches_style(rec: rr.RecordingStream, label: str) -> None:
-    """The arm's line and points, in its method's colour, named by its label (static)."""
-    name, color = arm_root(label).rstrip("/"), rgb8(method_color(label))
+def log_catches_style(rec: rr.RecordingStream, label: str, color) -> None:
+    """The arm's line and points, in ``color`` (RGB floats in [0, 1]), named by its label (static)."""
+    name, color = arm_root(label).rstrip("/"), rgb8(color)
     rec.log(f"catches/so_far/{name}", rr.SeriesLines(colors=color, names=label, widths=2.0), static=True)
     rec.log(f"catches/per_episode/{name}", rr.SeriesPoints(colors=color, names=label, markers="circle",
                                                           marker_sizes=5.0), static=True)

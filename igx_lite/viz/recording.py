@@ -223,7 +223,8 @@ def save_recording(path: Path, data: bytes) -> Path:
 def compact(data: bytes) -> bytes:
     """The recording ``data`` with its chunks merged by ``rerun rrd optimize`` (rerun's own tool): one chunk per
     logging call (``send_columns``) makes about a thousand small chunks in a training recording, and the viewer
-    loads many small chunks slowly (the training recording drew its views in 138 s as logged, 65 s compacted)."""
+    loads many small chunks slowly (the training recording drew its views in 138 s as logged, 65 s compacted, beside
+    other work; the README gives today's figure)."""
     import subprocess
     import tempfile
 
