@@ -135,3 +135,16 @@ def test_bad_arms_raise_one_clear_error_and_write_nothing(arms, message, tmp_pat
     with pytest.raises(ValueError, match=message):
         write_comparison(tmp_path / "bad.rrd", scene, arms(a, b))
     assert not list(tmp_path.iterdir())
+
+
+def test_out_of_view_reads_each_agents_share_of_frames_beyond_the_arenas_view(compared, tmp_path):
+    from igx_lite.viz.comparison import out_of_view
+
+    scene, a, b, path, _ = compared
+    inside = dict.fromkeys(["predator 0", "predator 1", "predator 2", "prey"], 0.0)
+    assert out_of_view(path, scene) == {"go_explore_live": inside, "maddpg": inside}  # random play stays in view
+    far = dataclasses.replace(a[0], positions=a[0].positions.copy())
+    far.positions[4:6, 2] = [0.2, -3.0]  # predator 2, two frames of 33 off the view
+    shares = out_of_view(write_comparison(tmp_path / "far.rrd", scene, {"MADDPG": [far, *a[1:]], "Go-Explore (live)": b}), scene)
+    assert shares["maddpg"]["predator 2"] == pytest.approx(2 / 33) and shares["maddpg"]["predator 0"] == 0.0
+    assert set(shares["go_explore_live"].values()) == {0.0}

@@ -33,8 +33,8 @@ import rerun.blueprint as rrb
 from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz.palette import method_color
-from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, save_recording,
-                                    series_keys_of, view_half)
+from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, role_names,
+                                    save_recording, series_keys_of, view_half)
 from igx_lite.viz.recording_checks import check_traces, write_error
 from igx_lite.viz.recording_layers import rgb8
 
@@ -175,3 +175,24 @@ def log_catches(rec: rr.RecordingStream, label: str, trace: EpisodeTrace, start:
                      columns=rr.Scalars.columns(scalars=so_far))
     rec.send_columns(f"catches/per_episode/{name}", indexes=episode_times(start, episode, frames[-1:]),
                      columns=rr.Scalars.columns(scalars=so_far[-1:]))
+
+
+def out_of_view(path: str | os.PathLike, scene: Scene) -> dict[str, dict[str, float]]:
+    """Read a comparison recording back: for each arm (by its entity prefix) and each agent (by role), the share of
+    its frames in which it is beyond the arena's view (``|x|`` or ``|y|`` above VIEW_BOUNDS_HALF)."""
+    from rerun.chunk import RrdReader
+
+    frames: dict[str, list[np.ndarray]] = {}
+    for chunk in RrdReader(Path(path)).stream():
+        parts = chunk.entity_path.strip("/").split("/")  # <arm>, world, agents, <name>
+        if chunk.is_static or len(parts) != 4 or parts[1:3] != ["world", "agents"]:
+            continue
+        rows = chunk.to_record_batch().column("Points2D:positions").to_pylist()
+        frames.setdefault(chunk.entity_path, []).append(np.array([r[0] for r in rows]))
+    roles = dict(zip(scene.names, role_names(scene)))
+    shares: dict[str, dict[str, float]] = {}
+    for entity, parts in sorted(frames.items()):
+        arm, _, _, name = entity.strip("/").split("/")
+        xy = np.concatenate(parts)
+        shares.setdefault(arm, {})[roles[name]] = float((np.abs(xy).max(axis=1) > VIEW_BOUNDS_HALF).mean())
+    return shares
