@@ -10,8 +10,8 @@ import rerun.blueprint as rrb
 
 from igx_lite.env import CATCH_REWARD, GameConfig, TagGame
 from igx_lite.rollout import play_episode, random_policy
-from igx_lite.viz.comparison import FALLBACK_COLORS, arm_colors, arm_root, write_comparison
-from igx_lite.viz.palette import method_color
+from igx_lite.viz.comparison import arm_root, write_comparison
+from igx_lite.viz.palette import FALLBACK_COLORS, label_colors, method_color
 from igx_lite.viz.recording import VIEW_BOUNDS_HALF, view_half
 from test_recording import blueprint_views, one_each, read, rgba, view_bounds
 
@@ -112,12 +112,12 @@ def test_episode_k_of_every_arm_starts_on_the_same_frame_when_lengths_differ(tmp
 
 
 def test_arms_take_their_methods_colours_else_one_colour_each_by_position():
-    assert arm_colors(["MADDPG", "Go-Explore (live)"]) == {"MADDPG": method_color("MADDPG"),
+    assert label_colors(["MADDPG", "Go-Explore (live)"]) == {"MADDPG": method_color("MADDPG"),
                                                           "Go-Explore (live)": method_color("Go-Explore (live)")}
     labels = ["MADDPG", "Matched continuation"]  # the second names no method
-    assert arm_colors(labels) == dict(zip(labels, FALLBACK_COLORS))
+    assert label_colors(labels) == dict(zip(labels, FALLBACK_COLORS))
     labels = ["Go-Explore (live)", "Go-Explore (live), prey never a driver"]  # one method's colour twice
-    assert len(set(arm_colors(labels).values())) == 2
+    assert len(set(label_colors(labels).values())) == 2
 
 
 @pytest.mark.parametrize("arms, message", [

@@ -51,6 +51,19 @@ def test_a_smoke_sweep_of_experiment_5_from_the_command_line_writes_its_runs_tab
         [a.folder for a in exp5.ARMS] + [".lock", "results.json", "results.md"])
     text = (tmp_path / "exp5" / "results.md").read_text()
     assert text.startswith("exp5: ") and "primary: Go-Explore (live) vs Matched continuation" in text
+    reading = exp5.exp5_reading(stored, tmp_path).splitlines()
+    assert reading[0].startswith("1. Primary, Go-Explore (live) minus Matched continuation")
+    assert [line[:3] for line in reading if line[:1].isdigit()] == ["1. ", "2. ", "3. ", "4. ", "5. "]
+
+
+def test_the_reading_measures_the_continuations_transitions_from_the_committed_summaries():
+    """Line 3's means are the runs' own explore_steps, read here independently of exp5_reading."""
+    record = json.loads((ROOT / "data" / "exp5" / "results.json").read_text())
+    line = next(x for x in exp5.exp5_reading(record, ROOT / "data").splitlines() if x.startswith("3. "))
+    for label, folder in (("Matched continuation", "continuation"), ("Go-Explore (live)", "ge_live")):
+        steps = [json.loads((ROOT / "data" / "exp5" / folder / f"seed_{m['seed']}" / "summary.json").read_text())
+                 ["explore_steps"] for m in record["measures"][label]]
+        assert f"{label}'s {'phases added ' * (folder == 'continuation')}{sum(steps) / len(steps):,.0f}" in line, (label, line)
 
 
 def test_notebook_08s_design_cells_are_the_ones_committed_before_the_runs():

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from igx_lite.lab.files import read_json
-from igx_lite.viz.palette import method_color
+from igx_lite.viz.palette import label_colors
 
 
 def exp4_status(data: str | Path) -> tuple[dict, dict | None, bool]:
@@ -38,19 +38,20 @@ def plot_exp4(record: dict):
     from igx_lite.experiments.statistics import curve_band
 
     labels = list(record["measures"])
+    colors = label_colors(labels)
     fig, axes = plt.subplots(1, 2, figsize=(13, 4))
     rng = np.random.default_rng(0)  # horizontal jitter only
     for x, label in enumerate(labels):
         values = [m["test_contacts"] for m in record["measures"][label]]
         s = record["analysis"]["arms"][label]
-        axes[0].scatter(x + rng.uniform(-0.2, 0.2, len(values)), values, s=12, alpha=0.6, color=method_color(label))
+        axes[0].scatter(x + rng.uniform(-0.2, 0.2, len(values)), values, s=12, alpha=0.6, color=colors[label])
         axes[0].errorbar(x, s["iqm"], yerr=[[s["iqm"] - s["iqm_ci"][0]], [s["iqm_ci"][1] - s["iqm"]]], fmt="D",
                          color="black", capsize=4)
         curves = np.array([m["curve"] for m in record["measures"][label]])  # (seeds, evaluations)
         episodes = record["measures"][label][0]["curve_episodes"]
         mean, low, high = curve_band(curves)  # over seeds: the mean and a 95% bootstrap interval at each point
-        axes[1].plot(episodes, mean, color=method_color(label), lw=1.2, label=label)
-        axes[1].fill_between(episodes, low, high, color=method_color(label), alpha=0.15, lw=0)
+        axes[1].plot(episodes, mean, color=colors[label], lw=1.2, label=label)
+        axes[1].fill_between(episodes, low, high, color=colors[label], alpha=0.15, lw=0)
     axes[0].set_xticks(range(len(labels)), [lb.replace(" (", "\n(") for lb in labels], fontsize=8)
     axes[0].set(title="catches per test episode: one dot per seed; IQM with 95% bootstrap CI", ylabel="catches per episode")
     axes[1].set(title="evaluation during training: mean over seeds, 95% bootstrap band", xlabel="training episode",
@@ -58,7 +59,7 @@ def plot_exp4(record: dict):
     axes[1].legend(fontsize=7)
     for ax in axes:
         ax.title.set_fontsize(9)
-    fig.suptitle(f"experiment 4, {record['seeds']} seeds per arm{' (smoke: meaningless numbers)' if record['smoke'] else ''}; "
+    fig.suptitle(f"experiment {record.get('experiment', 'exp4')[3:]}, {record['seeds']} seeds per arm{' (smoke: meaningless numbers)' if record['smoke'] else ''}; "
                  f"`{record['provenance']['command']}`; {record['provenance']['machine']['cpu']}", fontsize=9)
     fig.tight_layout()
     return fig
@@ -101,24 +102,35 @@ def learned_then_collapsed(curve) -> bool:
     return bool(means.max() >= COLLAPSE_PEAK and means[-1] < COLLAPSE_SHARE * means.max())
 
 
-def exp4_reading(record: dict, data: str | Path) -> str:
-    """What experiment 4's arms can and cannot show, computed from ``results.json`` and the runs' summaries:
-    the primary comparison's interval, the data each arm learnt from, what the phases met, who drove them,
-    and whether curiosity's harm follows its dose. Written after the results (not part of the design)."""
+def interval_reading(low: float, high: float) -> str:
+    """What a 95% interval [low, high] for a difference a - b (catches per episode) rules out, in words."""
+    if low > 0:
+        return f"a gain of {low:.1f} to {high:.1f} catches per episode; it rules out no gain and any loss"
+    if high < 0:
+        return f"a loss of {-high:.1f} to {-low:.1f} catches per episode; it rules out no loss and any gain"
+    return f"it rules out a gain larger than {high:.1f} and a loss larger than {-low:.1f} catches per episode"
+
+
+def exp4_reading(record: dict, data: str | Path, arms=None, name: str = "exp4") -> str:
+    """What an experiment's arms can and cannot show, computed from ``results.json`` and the runs' summaries in
+    ``data/name``: the primary comparison's interval, the data each arm learnt from, what the phases met, who
+    drove them, and whether curiosity's harm follows its dose. Written after the results (not part of the
+    design). ``arms``: the experiment's (experiment 4's ARMS by default; experiment 5 passes its own)."""
     from scipy import stats
 
     from igx_lite.experiments.exp4 import ARMS, arm_config
     from igx_lite.experiments.statistics import welch_interval
 
+    arms = ARMS if arms is None else arms
+
     measures, p = record["measures"], record["analysis"]["primary"]
     catches = {label: [m["test_contacts"] for m in runs] for label, runs in measures.items()}
     low, high = welch_interval(catches[p["a"]], catches[p["b"]])
     lines = [f"1. Primary, {p['a']} minus {p['b']}: {p['difference']:+.2f} catches per test episode, 95% interval "
-             f"(Welch) [{low:+.2f}, {high:+.2f}]: it rules out a gain larger than {high:.1f} and a loss larger than "
-             f"{-low:.1f} catches per episode."]
-    folder = Path(data) / "exp4"
+             f"(Welch) [{low:+.2f}, {high:+.2f}]: {interval_reading(low, high)}."]
+    folder = Path(data) / name
     rows = []
-    for arm in ARMS:
+    for arm in arms:
         summaries = [read_json(folder / arm.folder / f"seed_{m['seed']}" / "summary.json") for m in measures[arm.label]]
         stored = np.mean([s["env_steps"] + s["explore_steps"] for s in summaries])
         updates = np.mean([s["updates"] for s in summaries])
@@ -130,15 +142,17 @@ def exp4_reading(record: dict, data: str | Path) -> str:
         g = arm_config(arm, 0).goexplore
         prey = ("" if arm.method not in ("ge", "igx") else
                 "; the prey acts at random in every phase" if g.explore_policy == "random" else
-                "; the prey drives, and acts at random, in 1 of 4 phases" if g.driver == "round_robin" else "")
+                "; the prey drives, and acts at random, in 1 of 4 phases" if g.driver == "round_robin" else
+                "; the prey never drives, it plays its frozen policy in every phase" if g.driver == "predators" else "")
+        start = "; phases start where the episode ended" if arm.method in ("ge", "igx") and g.start == "episode_end" else ""
         rows.append(f"   {arm.label}: {stored:,.0f} transitions learnt from, {updates:,.0f} gradient steps; episodes: "
-                    f"{np.mean([e['contacts_per_1000'] for e in episodes]):.1f} contacts per 1,000 steps; {met}{prey}")
+                    f"{np.mean([e['contacts_per_1000'] for e in episodes]):.1f} contacts per 1,000 steps; {met}{prey}{start}")
     lines.append("2. What each arm learnt from, and what its phases met (means over seeds):")
     lines += rows
     curious = [label for label in measures if "ICM" in label]
     for label in curious:
         runs = measures[label]
-        summaries = [read_json(folder / next(a.folder for a in ARMS if a.label == label) / f"seed_{m['seed']}" / "summary.json")
+        summaries = [read_json(folder / next(a.folder for a in arms if a.label == label) / f"seed_{m['seed']}" / "summary.json")
                      for m in runs]
         ratios = [[v for k, v in s["exploration"]["intrinsic_ratio"].items() if k.startswith("adversary") and v is not None]
                   for s in summaries]  # none where a run met no extrinsic reward to compare with

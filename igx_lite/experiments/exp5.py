@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from igx_lite.experiments.exp4 import Arm, arm_config, run_arms
 from igx_lite.experiments.exp4_report import arms_status
 from igx_lite.lab.sweep import RunSpec
@@ -115,6 +117,52 @@ def readme_block(data: str | Path) -> str:
                 + ", ".join(f"{k} {v}" for k, v in done.items())
                 + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp5` continues the sweep.")
     prov = record["provenance"]
-    return (f"{header}\n\n**Verdict: {verdict(record)}.** Computed by `igx_lite.experiments.exp5.verdict` from "
+    return (f"{header}\n\n**Verdict: {verdict(record)}.** That is the design's verdict; read it with line 3 of "
+            "the reading below: the two arms of the primary comparison came to differ in the transitions their phases "
+            "add as well as in where the phases start. Computed by `igx_lite.experiments.exp5.verdict` from "
             f"`data/exp5/results.json` (`{prov['command']}`, commit {prov['commit'][:7]}, {prov['machine']['cpu']}):"
-            f"\n\n```text\n{exp4_conclusion(record)}\n```")
+            f"\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
+            "What its arms can and cannot show (written after the results, not part of the design; computed by "
+            "`igx_lite.experiments.exp5.exp5_reading` from the committed runs; notebook 08 says what it does not show):"
+            f"\n\n```text\n{exp5_reading(record, data)}\n```")
+
+
+def exp5_reading(record: dict, data: str | Path) -> str:
+    """What experiment 5's arms can and cannot show, computed from ``results.json`` and the runs' summaries
+    (written after the results, not part of the design): experiment 4's reading of each arm
+    (:func:`igx_lite.experiments.exp4_report.exp4_reading`), then whether the matched continuation was matched
+    in the transitions its phases added, what the extra data alone did, and whether a seed's phase length
+    follows its catches."""
+    from scipy import stats
+
+    from igx_lite.experiments.exp4_report import exp4_reading, read_json
+
+    measures, a = record["measures"], record["analysis"]
+    folder = {arm.label: arm.folder for arm in ARMS}
+
+    def summaries(label: str) -> list[dict]:
+        return [read_json(Path(data) / "exp5" / folder[label] / f"seed_{m['seed']}" / "summary.json")
+                for m in measures[label]]
+
+    b, c = PRIMARY
+    steps_b, steps_c = ([s["explore_steps"] for s in summaries(label)] for label in (b, c))
+    buffer_b = np.mean([s["env_steps"] + s["explore_steps"] for s in summaries(b)])
+    extra = next(s for s in a["secondary"] if (s["a"], s["b"]) == (c, "MADDPG"))
+    catches_c = [m["test_contacts"] for m in measures[c]]
+    rho, rho_p = stats.spearmanr(steps_c, catches_c)
+    lines = [
+        exp4_reading(record, data, ARMS, "exp5"),
+        f"3. Matched in its rule, not in its length: a phase of either arm ends when its driver leaves the arena, and "
+        f"one that starts where the episode ended starts wherever the agents then are (line 2: its predators are "
+        f"inside the arena in fewer of its phase steps). {c}'s phases added {np.mean(steps_c):,.0f} "
+        f"transitions per run ({min(steps_c):,}-{max(steps_c):,}), {b}'s {np.mean(steps_b):,.0f} "
+        f"({min(steps_b):,}-{max(steps_b):,}): the primary comparison differs in where the phases start and in "
+        f"{np.mean(steps_b) - np.mean(steps_c):,.0f} transitions ({(np.mean(steps_b) - np.mean(steps_c)) / buffer_b:.0%} "
+        f"of {b}'s buffer).",
+        f"4. The extra data alone, {c} against MADDPG ({np.mean(steps_c):,.0f} more transitions): {extra['difference']:+.2f} "
+        f"catches per episode (Holm p = {extra['p_holm']:.2f}), smallest difference detectable {extra['detectable']:.2f}.",
+        f"5. Within {c}, a seed's phase steps against its test catches: Spearman rho = {rho:+.2f} (p = {rho_p:.1g}). "
+        f"The phase length is partly an outcome (predators that stay in the arena keep their phases going), so this "
+        f"is not a dose-response of the data.",
+    ]
+    return "\n".join(lines)

@@ -8,7 +8,7 @@ agents played from the same resets, and writes one ``.rrd`` file in which the ar
 * ``<arm>/rewards/...``, ``<arm>/episode/return/...``: each arm's rewards and returns, as there (logged, for
   hovering and queries; the layout shows the catches instead);
 * ``catches/so_far/<arm>``: the catches of the episode up to each frame, one line per arm, in the arm's
-  colour (:func:`arm_colors`: its method's); ``catches/per_episode/<arm>``: one point per episode;
+  colour (:func:`igx_lite.viz.palette.label_colors`: its method's); ``catches/per_episode/<arm>``: one point per episode;
 * when an agent leaves the arena's view, a small zoomed-out view per arm, beside the plots, bounded to every
   agent of every frame.
 
@@ -32,7 +32,7 @@ import rerun.blueprint as rrb
 
 from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
-from igx_lite.viz.palette import method_color
+from igx_lite.viz.palette import label_colors
 from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, role_names,
                                     save_recording, series_keys_of, view_half)
 from igx_lite.viz.recording_checks import check_traces, write_error
@@ -46,22 +46,6 @@ def arm_root(label: str) -> str:
     if not slug:
         raise ValueError(f"the arm label {label!r} holds no letter or digit to name its entities by")
     return slug + "/"
-
-
-FALLBACK_COLORS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74))
-"""Colours by position, for arms whose labels name no method of the kit or share a method's colour."""
-
-
-def arm_colors(labels: Sequence[str]) -> dict[str, tuple[float, float, float]]:
-    """Each arm's colour: its method's (:func:`igx_lite.viz.palette.method_color`) where every label names a
-    method and no two share a colour; else :data:`FALLBACK_COLORS`, by position."""
-    try:
-        colors = {label: method_color(label) for label in labels}
-    except ValueError:  # a label that names no method, e.g. "Matched continuation"
-        colors = {}
-    if len(set(colors.values())) < len(labels):
-        colors = {label: FALLBACK_COLORS[k % len(FALLBACK_COLORS)] for k, label in enumerate(labels)}
-    return colors
 
 
 def check_arms(scene: Scene, arms: Mapping[str, Sequence[EpisodeTrace]]) -> dict[str, list[EpisodeTrace]]:
@@ -141,7 +125,7 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
     try:
         stream = rec.binary_stream()
         rec.send_blueprint(comparison_blueprint(list(arms), half), make_active=True, make_default=True)
-        colors = arm_colors(list(arms))
+        colors = label_colors(arms)
         for label, traces in arms.items():
             root = arm_root(label)
             log_scene(rec, scene, series_keys_of(traces), root)  # (each arm logs the same legend at the root)

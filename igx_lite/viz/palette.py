@@ -68,3 +68,22 @@ def method_color(label: str) -> tuple[float, float, float]:
     elif any(word in words for word in VARIANT_WORDS):
         color = color + 0.5 * (1.0 - color)  # lighter
     return tuple(float(c) for c in color)
+
+
+FALLBACK_COLORS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
+                   (0.55, 0.34, 0.29))
+"""Colours by position (matplotlib's tab10), for labels that name no method of the kit or share a method's colour."""
+
+
+def label_colors(labels) -> dict[str, tuple[float, float, float]]:
+    """One colour per label: its method's (:func:`method_color`) where every label names a method and no two
+    share a colour; else :data:`FALLBACK_COLORS`, by position (experiment 5's "Matched continuation" names no
+    method, and its two live Go-Explore arms would share one colour)."""
+    labels = list(labels)
+    try:
+        colors = {label: method_color(label) for label in labels}
+    except ValueError:  # a label that names no method
+        colors = {}
+    if len(set(colors.values())) < len(labels):
+        colors = {label: FALLBACK_COLORS[k % len(FALLBACK_COLORS)] for k, label in enumerate(labels)}
+    return colors
