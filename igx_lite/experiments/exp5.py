@@ -135,7 +135,8 @@ def exp5_reading(record: dict, data: str | Path) -> str:
     follows its catches."""
     from scipy import stats
 
-    from igx_lite.experiments.exp4_report import exp4_reading, read_json
+    from igx_lite.experiments.exp4_report import exp4_reading
+    from igx_lite.lab.files import read_json
 
     measures, a = record["measures"], record["analysis"]
     folder = {arm.label: arm.folder for arm in ARMS}
