@@ -34,8 +34,8 @@ from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz.palette import label_colors
 from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, role_names,
-                                    save_recording, series_keys_of, view_half)
-from igx_lite.viz.recording_checks import check_traces, write_error
+                                    series_keys_of, view_half, write_recording)
+from igx_lite.viz.recording_checks import check_traces
 from igx_lite.viz.recording_layers import rgb8
 
 
@@ -117,15 +117,12 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
     Returns ``path`` as a Path.
     """
     arms = check_arms(scene, arms)
-    path = Path(path)
     lengths = np.max([[t.length for t in traces] for traces in arms.values()], axis=0)  # (episodes,)
     starts = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])  # T + 1 frames each, as write_episodes
     half = max(view_half(traces, scene.n_agents) for traces in arms.values())
-    rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
-    try:
-        stream = rec.binary_stream()
-        rec.send_blueprint(comparison_blueprint(list(arms), half), make_active=True, make_default=True)
-        colors = label_colors(arms)
+    colors = label_colors(arms)
+
+    def log(rec: rr.RecordingStream) -> None:
         for label, traces in arms.items():
             root = arm_root(label)
             log_scene(rec, scene, series_keys_of(traces), root)  # (each arm logs the same legend at the root)
@@ -133,12 +130,9 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
             for episode, (trace, start) in enumerate(zip(traces, starts)):
                 log_episode(rec, scene, trace, int(start), episode, root)
                 log_catches(rec, label, trace, int(start), episode)
-        data = stream.read(flush=True)
-    except RuntimeError as err:  # rerun could not encode the recording
-        raise write_error(path, err) from None
-    finally:
-        rec.disconnect()
-    return save_recording(path, data or b"")
+
+    return write_recording(path, comparison_blueprint(list(arms), half), log, app_id=app_id,
+                           recording_id=recording_id)
 
 
 def log_catches_style(rec: rr.RecordingStream, label: str, color) -> None:

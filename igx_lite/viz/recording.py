@@ -179,25 +179,37 @@ def write_episodes(
     starts = episode_starts(traces, global_steps)
     episode_ids = episode_numbers(traces, episodes)
 
-    path = Path(path)
-    # rerun writes into memory, never to the disk: its file writer runs on a thread of its own that only logs a
-    # failed write, and under a full disk or `ulimit -f` it could leave the flush waiting for ever. The bytes
-    # then go to disk as every result of the kit does (atomic_write_bytes: a clear error, the previous file
-    # kept), read back before they take the file's name.
-    rec = rr.RecordingStream(app_id, recording_id=recording_id)  # never the global one
-    try:
-        keys = series_keys_of(traces)
-        if default_blueprint is None:
-            default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
-        stream = rec.binary_stream()
-        # Before logging anything, and active as well as default: in the bytes it follows the recording's own
-        # header, and a viewer that has already made a layout for the recording takes a blueprint that is
-        # only a default as a default for later (rerun's send_blueprint).
-        rec.send_blueprint(default_blueprint, make_active=True, make_default=True)
+    keys = series_keys_of(traces)
+    if default_blueprint is None:
+        default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
+
+    def log(rec: rr.RecordingStream) -> None:
         log_scene(rec, scene, keys)
         for trace, start, episode in zip(traces, starts, episode_ids):
             log_episode(rec, scene, trace, start, episode)
         log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
+
+    return write_recording(path, default_blueprint, log, app_id=app_id, recording_id=recording_id)
+
+
+def write_recording(path: str | os.PathLike, layout: rrb.Blueprint, log, *, app_id: str = "igx_lite",
+                    recording_id: str | None = None) -> Path:
+    """Write a recording to ``path``: ``layout`` stored in it, then whatever ``log(rec)`` logs to the recording
+    stream ``rec`` (a stream of its own, never rerun's global one). The one way the kit writes an ``.rrd`` file
+    (:func:`write_episodes`, :func:`igx_lite.viz.comparison.write_comparison`). Returns ``path`` as a Path."""
+    path = Path(path)
+    # rerun writes into memory, never to the disk: its file writer runs on a thread of its own that only logs a
+    # failed write, and under a full disk or `ulimit -f` it could leave the flush waiting for ever. The bytes
+    # then go to disk as every result of the kit does (save_recording: a clear error, the previous file kept),
+    # read back before they take the file's name.
+    rec = rr.RecordingStream(app_id, recording_id=recording_id)
+    try:
+        stream = rec.binary_stream()
+        # Before logging anything, and active as well as default: in the bytes it follows the recording's own
+        # header, and a viewer that has already made a layout for the recording takes a blueprint that is
+        # only a default as a default for later (rerun's send_blueprint).
+        rec.send_blueprint(layout, make_active=True, make_default=True)
+        log(rec)
         data = stream.read(flush=True)
     except RuntimeError as err:  # rerun could not encode the recording
         raise write_error(path, err) from None
