@@ -225,20 +225,16 @@ def bench_sweep(config, batch_sizes=(1, 10, 30), threads: int = 1, progress: boo
     rows = []
     steps = [("single-run trainer", 0)] + [(f"batch of {b}", b) for b in batch_sizes]
     for name, size in tqdm(steps, desc="bench sweep", unit="engine", disable=not progress):
+        engine = Trainer(config.with_(seed=0)) if size == 0 else BatchTrainer.start([config.with_(seed=s) for s in range(size)])
+        learning = time_calls(engine, "learn_if_due")  # the gradient steps, every seed's
         start = time.perf_counter()
-        if size == 0:
-            trainer = Trainer(config.with_(seed=0))
-            trainer.train(progress=False)
-            trainer.test()
-            updates, seeds = trainer.updates, 1
-        else:
-            batch = BatchTrainer.start([config.with_(seed=s) for s in range(size)])
-            batch.train(progress=False)
-            batch.test()
-            updates, seeds = batch.trainers[0].updates, size
+        engine.train(progress=False)
+        engine.test()
+        seeds = max(size, 1)
         seconds = (time.perf_counter() - start) / seeds
+        updates = (engine if size == 0 else engine.trainers[0]).updates
         rows.append({"engine": name, "seeds": seeds, "seconds_per_run": seconds, "runs_per_core_hour": 3600 / seconds,
-                     "updates_per_run": updates})
+                     "updates_per_run": updates, "learn_seconds_per_run": learning[0] / seeds})
     floor = bench_floor(methods=(config.method,), threads=threads, rounds=3, progress=False)["methods"][config.method]
     for row in rows:
         row["floor_seconds"] = row["updates_per_run"] * floor["floor_ms"] / 1e3
@@ -247,13 +243,37 @@ def bench_sweep(config, batch_sizes=(1, 10, 30), threads: int = 1, progress: boo
             "floor_ms_per_update": floor["floor_ms"], "engines": rows}
 
 
+def time_calls(obj, name: str) -> list[float]:
+    """Replace the method ``obj.name`` by one that also adds the seconds it takes to the returned list's one
+    number (for this object only: its class is untouched)."""
+    method, spent = getattr(obj, name), [0.0]
+
+    def timed(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+
+    setattr(obj, name, timed)
+    return spent
+
+
 def format_sweep_result(record: dict, name: str = "") -> str:
+    """The table of :func:`bench_sweep`, and the rate the gradient steps alone would allow."""
     single = record["engines"][0]["seconds_per_run"]
     lines = [f"bench sweep: {name or record['config']['method']}, {record['episodes']} episodes per run, "
              f"{record['threads']} thread, torch {record['torch']}, {machine()}",
              f"multiply floor: {record['floor_ms_per_update']:.1f} ms per update",
-             f"{'engine':<20} {'s per run':>10} {'runs/core-hour':>15} {'vs single':>10} {'x floor':>8}"]
+             f"{'engine':<20} {'s per run':>10} {'runs/core-hour':>15} {'vs single':>10} {'x floor':>8} "
+             f"{'gradient steps':>15}"]
     for row in record["engines"]:
+        share = row["learn_seconds_per_run"] / row["seconds_per_run"]
         lines.append(f"{row['engine']:<20} {row['seconds_per_run']:>10.1f} {row['runs_per_core_hour']:>15.0f} "
-                     f"{single / row['seconds_per_run']:>9.2f}x {row['to_floor']:>8.1f}")
+                     f"{single / row['seconds_per_run']:>9.2f}x {row['to_floor']:>8.1f} "
+                     f"{row['learn_seconds_per_run']:>7.1f} s {share:>5.0%}")
+    fastest = min(record["engines"], key=lambda row: row["seconds_per_run"])
+    if fastest["learn_seconds_per_run"] > 0:
+        lines.append(f"if nothing but the gradient steps took time ({fastest['engine']}): "
+                     f"{3600 / fastest['learn_seconds_per_run']:.0f} seed-runs per core-hour")
     return "\n".join(lines)
