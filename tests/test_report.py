@@ -104,3 +104,28 @@ def test_the_readme_carries_experiment_5s_state_as_data_holds_it():
     text = (repository_root() / "README.md").read_text()
     block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
     assert block == readme_block(DATA), "the README's experiment-5 block is stale: run `make readme`"
+
+
+def test_a_reproduction_on_another_machine_is_read_arm_by_arm_against_the_first():
+    """The committed experiment 4 against a copy in which one arm caught 12 more per episode on every seed
+    (a second machine's record): the verdict line, and only that arm named as differing, by Holm."""
+    import copy
+
+    from igx_lite.experiments.exp4_report import reproduction_reading
+
+    first = json.loads((repository_root() / "data" / "exp4" / "results.json").read_text())
+    second = copy.deepcopy(first)
+    second["provenance"]["machine"]["cpu"] = "Another CPU"
+    for m in second["measures"]["ICM (live)"]:
+        m["test_contacts"] += 12.0  # (its analysis left as it was: the arm-by-arm lines read the measures)
+    text = reproduction_reading(first, second)
+    lines = text.splitlines()
+    assert lines[0].startswith("1. Primary, I-Go-Explore (live) against MADDPG: on the Intel(R) Xeon(R) Processor, -2.81")
+    assert lines[0].endswith("The same verdict.")  # the primary does not involve the shifted arm
+    icm = next(line for line in lines if line.strip().startswith("ICM (live):"))
+    assert "15.15 and 27.15, +12.00" in icm and "Holm p = 0.00" in icm
+    assert lines[-1] == "5. The machines differ detectably for ICM (live)."
+    assert "No arm differs" in reproduction_reading(first, copy.deepcopy(first)).splitlines()[-1]
+    second["measures"].pop("MADDPG")
+    with pytest.raises(ValueError, match="different arms"):
+        reproduction_reading(first, second)

@@ -171,6 +171,51 @@ README_START = "<!-- exp4 state: written by igx_lite.experiments.exp4_report.rea
 README_END = "<!-- /exp4 state -->"
 
 
+def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
+    """Two ``results.json`` of one experiment of arms, the same runs trained from empty folders on two machines.
+
+    A run's numbers depart between two kinds of CPU in the last bits, and training makes the departure
+    grow (``data/exp4/recheck_other_cpu.txt``): the second sweep is a fresh draw of the same seeds, not a copy.
+    So this asks what a replication asks: the primary comparison and its verdict on each machine, the
+    secondary comparisons each found, and each arm's mean on each, with the difference's 95% interval
+    (Welch), Holm-corrected across the arms (statsmodels), and the smallest difference it could detect."""
+    from statsmodels.stats.multitest import multipletests
+
+    from igx_lite.experiments.statistics import compare_seeds, welch_interval
+
+    if set(first["measures"]) != set(second["measures"]):
+        raise ValueError(f"the two records have different arms: {sorted(first['measures'])} and {sorted(second['measures'])}")
+    names = [r["provenance"]["machine"]["cpu"] for r in (first, second)]
+    if names[0] == names[1]:
+        names = [f"{n} ({r['provenance']['date'][:10]})" for n, r in zip(names, (first, second))]
+    primaries = [r["analysis"]["primary"] for r in (first, second)]
+    same = primaries[0]["verdict"].split(" (")[0] == primaries[1]["verdict"].split(" (")[0]
+    lines = [f"1. Primary, {primaries[0]['a']} against {primaries[0]['b']}: "
+             + "; ".join(f"on the {n}, {p['difference']:+.2f} (Welch p = {p['p']:.4f}): {p['verdict']}"
+                         for n, p in zip(names, primaries))
+             + (". The same verdict." if same else ". Different verdicts.")]
+    for n, r in zip(names, (first, second)):
+        found = [f"{c['a']} vs {c['b']} on {c['measure']} ({c['difference']:+.2f})" for c in r["analysis"]["secondary"]
+                 if np.isfinite(c["p_holm"]) and c["p_holm"] < alpha]
+        lines.append(f"{len(lines) + 1}. Secondary comparisons significant after Holm's correction on the {n}: "
+                     f"{'; '.join(found) if found else 'none'} (of {len(r['analysis']['secondary'])}).")
+    catches = [{label: [m["test_contacts"] for m in runs] for label, runs in r["measures"].items()} for r in (first, second)]
+    arms = list(first["measures"])
+    compared = [compare_seeds(catches[1][label], catches[0][label], alpha) for label in arms]
+    holm = multipletests([c["p"] for c in compared], alpha=alpha, method="holm")[1]
+    lines.append(f"4. Each arm's catches per test episode: the {names[0]}'s mean, the {names[1]}'s, and the second minus "
+                 f"the first (95% interval, Welch; Holm across the {len(arms)} arms; smallest difference detectable with "
+                 "80% power):")
+    for label, c, p_holm in zip(arms, compared, holm):
+        low, high = welch_interval(catches[1][label], catches[0][label])
+        lines.append(f"   {label}: {c['mean_b']:.2f} and {c['mean_a']:.2f}, {c['difference']:+.2f} [{low:+.2f}, {high:+.2f}], "
+                     f"Holm p = {p_holm:.2f}, detectable {c['detectable']:.2f}")
+    differ = [label for label, p_holm in zip(arms, holm) if p_holm < alpha]
+    lines.append("5. " + (f"The machines differ detectably for {', '.join(differ)}." if differ else
+                          "No arm differs detectably between the machines."))
+    return "\n".join(lines)
+
+
 def readme_block(data: str | Path) -> str:
     """The README's experiment-4 block (between README_START and README_END): the five lines and where
     they come from once the experiment is complete, else the count of finished runs."""
