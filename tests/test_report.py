@@ -124,8 +124,9 @@ def test_a_reproduction_on_another_machine_is_read_arm_by_arm_against_the_first(
     assert lines[0].endswith("The same verdict.")  # the primary does not involve the shifted arm
     icm = next(line for line in lines if line.strip().startswith("ICM (live):"))
     assert "15.15 and 27.15, +12.00" in icm and "Holm p = 0.00" in icm
-    assert lines[-1] == "5. The machines differ detectably for ICM (live)."
-    assert "No arm differs" in reproduction_reading(first, copy.deepcopy(first)).splitlines()[-1]
+    assert lines[-2] == "5. The machines differ detectably for ICM (live)."
+    assert lines[-1].startswith("6. Seed by seed") and "ICM (live) +1.00" in lines[-1]  # shifted, not reordered
+    assert "No arm differs" in reproduction_reading(first, copy.deepcopy(first)).splitlines()[-2]
     second["measures"].pop("MADDPG")
     with pytest.raises(ValueError, match="different arms"):
         reproduction_reading(first, second)

@@ -175,10 +175,14 @@ def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
     """Two ``results.json`` of one experiment of arms, the same runs trained from empty folders on two machines.
 
     A run's numbers depart between two kinds of CPU in the last bits, and training makes the departure
-    grow (``data/exp4/recheck_other_cpu.txt``): the second sweep is a fresh draw of the same seeds, not a copy.
-    So this asks what a replication asks: the primary comparison and its verdict on each machine, the
-    secondary comparisons each found, and each arm's mean on each, with the difference's 95% interval
-    (Welch), Holm-corrected across the arms (statsmodels), and the smallest difference it could detect."""
+    grow (``data/exp4/recheck_other_cpu.txt``): the second sweep is a new draw of the same seeds, not a copy.
+    Nor is it an independent draw: a seed's run starts from the same weights and plays the same episode
+    seeds on both machines. So this asks what a replication asks, and how alike the seeds stayed: the primary
+    comparison and its verdict on each machine, the secondary comparisons each found, each arm's mean on
+    each with the difference's 95% interval (Welch, as if the draws were independent), Holm-corrected across
+    the arms (statsmodels), and the smallest difference it could detect; then, seed by seed, the rank
+    correlation of a seed's catches on the two machines (scipy's Spearman)."""
+    from scipy import stats
     from statsmodels.stats.multitest import multipletests
 
     from igx_lite.experiments.statistics import compare_seeds, welch_interval
@@ -213,6 +217,14 @@ def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
     differ = [label for label, p_holm in zip(arms, holm) if p_holm < alpha]
     lines.append("5. " + (f"The machines differ detectably for {', '.join(differ)}." if differ else
                           "No arm differs detectably between the machines."))
+    paired = []
+    for label in arms:
+        by_seed = [{m["seed"]: m["test_contacts"] for m in r["measures"][label]} for r in (first, second)]
+        seeds = sorted(set(by_seed[0]) & set(by_seed[1]))
+        rho = stats.spearmanr([by_seed[0][k] for k in seeds], [by_seed[1][k] for k in seeds])
+        paired.append(f"{label} {rho.statistic:+.2f} (p = {rho.pvalue:.2f}, {len(seeds)} seeds)")
+    lines.append("6. Seed by seed, a seed's catches on one machine against the other's (Spearman rho): "
+                 + "; ".join(paired) + ".")
     return "\n".join(lines)
 
 
