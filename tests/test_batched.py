@@ -182,6 +182,20 @@ def test_batch_seeds_option_says_what_it_takes(capsys):
     assert "expected auto or an integer in 1..1000, got 'many'" in capsys.readouterr().err
 
 
+def test_auto_batches_spread_the_runs_over_the_workers_at_most_ten_within_memory():
+    from igx_lite.experiments.exp4 import ARMS, arm_config
+    from igx_lite.lab.memory import LARGEST_BATCH, MEMORY_SHARE, batch_seeds_for, run_memory
+
+    config = arm_config(ARMS[0], 0)
+    plenty = 10 ** 15
+    assert LARGEST_BATCH == 10
+    assert batch_seeds_for(config, 150, 2, memory=plenty) == 10  # experiment 4: 15 batches of 10, not 5 of 30
+    assert batch_seeds_for(config, 6, 2, memory=plenty) == 3  # two batches, one per worker
+    assert batch_seeds_for(config, 1, 2, memory=plenty) == 1
+    per_run = sum(run_memory(config).values())
+    assert batch_seeds_for(config, 150, 2, memory=int(2 * 4 * per_run / MEMORY_SHARE) + 1) == 4  # what 2 x 4 runs need
+
+
 def test_runs_resumed_at_different_episodes_catch_up_and_train_together(tmp_path, monkeypatch):
     """A kill between two seeds' checkpoint saves leaves them at different episodes: the one behind trains
     alone until it reaches the other, then both go on as one batch, and each folder is a single run's."""

@@ -133,7 +133,14 @@ def _size(n: int) -> str:
     return f"{n / 1024 ** k:.3g} {units[k]}"
 
 
-def batch_seeds_for(config, runs: int, workers: int, memory: int | None = None, largest: int = 30) -> int:
+LARGEST_BATCH = 10
+"""The most seeds :func:`batch_seeds_for` puts in one batch. A batch of 10 trains as many seed-runs per core-hour
+as one of 30 (``python -m igx_lite bench sweep``: 749 and 714 on the AMD EPYC, README), holds a third of the
+memory, and a sweep of many runs then has three times as many batches to spread over its workers, so the
+last one, running alone while the other workers idle, is a third as long."""
+
+
+def batch_seeds_for(config, runs: int, workers: int, memory: int | None = None, largest: int = LARGEST_BATCH) -> int:
     """How many seeds of ``config`` one batch trains when --batch-seeds is not given: as many as ``runs``
     spread over ``workers`` batches need, at most ``largest``, and no more than the machine's memory holds
     for ``workers`` batches at once."""

@@ -138,7 +138,7 @@ def add_batch_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-seeds", type=batch_seeds_arg, default=None, metavar="N|auto",
                         help="train the runs of one configuration N seeds at a time in one process (the seed-batched "
                         "engine: each run's files are a single run's, bit for bit); 1: one run per process; auto (the "
-                        "default): as many as the runs spread over --workers (a Ray cluster: its CPUs) need, at most 30, within this "
+                        "default): as many as the runs spread over --workers (a Ray cluster: its CPUs) need, at most 10, within this "
                         "machine's memory; on a Ray cluster one task trains one batch")
 
 
