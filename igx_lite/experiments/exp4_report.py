@@ -245,7 +245,28 @@ def readme_block(data: str | Path) -> str:
             "What its arms can and cannot show (written after the results, not part of the design; computed by "
             "`igx_lite.experiments.exp4_report.exp4_reading` from the committed runs):\n\n"
             f"```text\n{exp4_reading(record, data)}\n```\n\n"
-            "The full tables: `data/exp4/results.md`; every seed and the curves: notebook 07.")
+            "The full tables: `data/exp4/results.md`; every seed and the curves: notebook 07."
+            + reproduction_block(record, data))
+
+
+REPRODUCTION = "exp4_amd"
+"""The folder of ``data/`` that holds experiment 4 retrained from an empty folder on a second kind of CPU, an AMD
+EPYC (every run's summary and metrics; its results.json and results.md, written by the sweep; timing.txt)."""
+
+
+def reproduction_block(record: dict, data: str | Path) -> str:
+    """The README's lines on experiment 4 retrained on another machine (:func:`reproduction_reading`), or
+    nothing while ``data/REPRODUCTION`` holds no complete sweep."""
+    folder = Path(data) / REPRODUCTION
+    if not (folder / "results.json").exists():
+        return ""
+    second = read_json(folder / "results.json", dict, f"delete {folder} and train it again")
+    prov = second["provenance"]
+    return (f"\n\nThe same {sum(len(runs) for runs in second['measures'].values())} runs retrained from an empty folder "
+            f"on another kind of CPU, {prov['machine']['cpu']} ({prov['machine']['cores']} cores, commit {prov['commit'][:7]}, "
+            f"{prov['date'][:10]}; `data/{REPRODUCTION}`, its command and time in `data/{REPRODUCTION}/timing.txt`), read "
+            "as a replication by `igx_lite.experiments.exp4_report.reproduction_reading`:\n\n"
+            f"```text\n{reproduction_reading(record, second)}\n```")
 
 
 def write_readme_block(readme: str | Path, data: str | Path, start: str = README_START, end: str = README_END,
