@@ -6,8 +6,9 @@ import numpy as np
 from rerun.chunk import RrdReader
 
 from igx_lite.evader import FrozenPolicy
-from igx_lite.experiments.exp4 import (ARMS, PREY_MODEL, RECORDING, arm_config, first_reliable_catch, reproduce_exp4,
-                                      write_exp4_recordings)
+from igx_lite.experiments.exp4 import (ARMS, BATCHED_SECONDS_PER_RUN, PREY_MODEL, RECORDING, SECONDS_PER_RUN, arm_config,
+                                      first_reliable_catch, reproduce_exp4, write_exp4_recordings)
+from igx_lite.experiments.exp4_report import REPRODUCTION
 from igx_lite.train import Trainer
 from igx_lite.train_config import ROOT
 
@@ -31,6 +32,16 @@ def test_the_first_reliable_catch_is_the_start_of_the_first_good_window_or_the_b
     contacts = np.array([0, 0, 2, 0, 0, 1, 1, 1, 1, 1.5])  # one lucky evaluation is not reliable
     assert first_reliable_catch(episodes, contacts, 200) == 120.0  # evaluations 6-10 average >= 1
     assert first_reliable_catch(episodes, np.zeros(10), 200) == 200.0
+
+
+def test_the_up_front_estimates_are_the_medians_of_the_committed_runs_times():
+    for folder, per_run in (("exp4", SECONDS_PER_RUN), (REPRODUCTION, BATCHED_SECONDS_PER_RUN)):
+        seconds = {}
+        for arm in ARMS:
+            for summary in (ROOT / "data" / folder / arm.folder).glob("seed_*/summary.json"):
+                seconds.setdefault(arm.method, []).append(json.loads(summary.read_text())["train_seconds"])
+        assert {m: len(s) for m, s in seconds.items()} == {"maddpg": 30, "icm": 30, "ge": 30, "igx": 60}, folder
+        assert per_run == {m: 5 * round(np.median(s) / 5) for m, s in seconds.items()}, folder
 
 
 def test_a_smoke_sweep_of_experiment_4_writes_its_runs_tables_and_verdict(tmp_path, capsys):

@@ -84,9 +84,13 @@ SECONDARY = (
     ("I-Go-Explore (live)", "MADDPG", "first_reliable_catch"),
 )
 """The secondary comparisons (Welch, Holm-corrected together): (arm a, arm b, measure)."""
-SECONDS_PER_RUN = {"maddpg": 155, "icm": 210, "ge": 180, "igx": 240}
-"""Seconds per run of EPISODES episodes, for the up-front estimate: the medians of the committed runs'
-train_seconds (data/exp4; Intel Xeon, two runs at a time on 2 cores, often beside other work)."""
+SECONDS_PER_RUN = {"maddpg": 155, "icm": 210, "ge": 180, "igx": 235}
+"""Seconds per run of EPISODES episodes, one run per process, for the up-front estimate: the medians of the
+committed runs' train_seconds, rounded to 5 s (data/exp4; Intel Xeon, two runs at a time on 2 cores, often
+beside other work; tests/test_exp4.py checks them against the data)."""
+BATCHED_SECONDS_PER_RUN = {"maddpg": 60, "icm": 95, "ge": 70, "igx": 105}
+"""The same in seed batches of 10: the medians of data/exp4_amd's train_seconds (a tenth of its batch's time
+each; AMD EPYC, two batches at a time on 2 cores, nothing else running), rounded to 5 s."""
 
 
 def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
@@ -114,11 +118,13 @@ def exp4_specs(out: Path, seeds: int = SEEDS, smoke: bool = False) -> list[RunSp
     return specs
 
 
-def estimate_seconds(specs: list[RunSpec], workers: int) -> float:
-    """Wall seconds the unfinished runs should take on ``workers`` cores (from SECONDS_PER_RUN)."""
+def estimate_seconds(specs: list[RunSpec], workers: int, batched: bool = False) -> float:
+    """Wall seconds the unfinished runs should take on ``workers`` cores, one run per process
+    (SECONDS_PER_RUN) or in seed batches (BATCHED_SECONDS_PER_RUN)."""
+    per_run = BATCHED_SECONDS_PER_RUN if batched else SECONDS_PER_RUN
     todo = [s for s in specs if not (s.out / SUMMARY).exists()]
     scale = [s.config.episodes / EPISODES for s in todo]
-    return sum(SECONDS_PER_RUN[s.config.method] * k for s, k in zip(todo, scale)) / max(workers, 1)
+    return sum(per_run[s.config.method] * k for s, k in zip(todo, scale)) / max(workers, 1)
 
 
 def first_reliable_catch(episodes: np.ndarray, contacts: np.ndarray, budget: int) -> float:
@@ -202,12 +208,13 @@ def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: 
     analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last. ``extra``: more
     entries of the record (experiment 5's ``first_seed``, also named in the up-front line)."""
     workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
-    todo, left = sum(not (s.out / SUMMARY).exists() for s in specs), estimate_seconds(specs, workers)
+    batched = batch_seeds != 1
+    todo, left = sum(not (s.out / SUMMARY).exists() for s in specs), estimate_seconds(specs, workers, batched)
     seeds_named = f", run seeds {extra['first_seed']}-{extra['first_seed'] + seeds - 1}" if "first_seed" in extra else ""
     duration = f"{left / 60:.0f} minutes" if left < 7200 else f"{left / 3600:.1f} hours"
     print(f"experiment {name[3:]}: {len(specs)} runs ({len(arms)} arms x {seeds} seeds{seeds_named}), {todo} to train: "
           f"about {duration} on {workers} worker{'s' * (workers != 1)}"
-          + ("" if batch_seeds == 1 or not todo else " as single runs (about half that in seed batches)")
+          + (" in seed batches (from times measured on an AMD EPYC)" if batched and todo else "")
           + ("" if not todo else "; stop at will, it resumes run by run"))
     start = time.perf_counter()
     with folder_lock(folder, f"reproduce {name}"):  # one sweep writes this folder at a time
