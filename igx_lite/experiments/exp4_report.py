@@ -203,7 +203,9 @@ def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
                  if np.isfinite(c["p_holm"]) and c["p_holm"] < alpha]
         lines.append(f"{len(lines) + 1}. Secondary comparisons significant after Holm's correction on the {n}: "
                      f"{'; '.join(found) if found else 'none'} (of {len(r['analysis']['secondary'])}).")
-    catches = [{label: [m["test_contacts"] for m in runs] for label, runs in r["measures"].items()} for r in (first, second)]
+    by_seed = [{label: {m["seed"]: m["test_contacts"] for m in runs} for label, runs in r["measures"].items()}
+               for r in (first, second)]  # each machine's catches per arm, seed by seed
+    catches = [{label: list(seeds.values()) for label, seeds in machine.items()} for machine in by_seed]
     arms = list(first["measures"])
     compared = [compare_seeds(catches[1][label], catches[0][label], alpha) for label in arms]
     holm = multipletests([c["p"] for c in compared], alpha=alpha, method="holm")[1]
@@ -219,9 +221,9 @@ def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
                           "No arm differs detectably between the machines."))
     paired = []
     for label in arms:
-        by_seed = [{m["seed"]: m["test_contacts"] for m in r["measures"][label]} for r in (first, second)]
-        seeds = sorted(set(by_seed[0]) & set(by_seed[1]))
-        rho = stats.spearmanr([by_seed[0][k] for k in seeds], [by_seed[1][k] for k in seeds])
+        a, b = by_seed[0][label], by_seed[1][label]
+        seeds = sorted(set(a) & set(b))
+        rho = stats.spearmanr([a[k] for k in seeds], [b[k] for k in seeds])
         paired.append(f"{label} {rho.statistic:+.2f} (p = {rho.pvalue:.2f}, {len(seeds)} seeds)")
     lines.append("6. Seed by seed, a seed's catches on one machine against the other's (Spearman rho): "
                  + "; ".join(paired) + ".")
