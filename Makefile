@@ -34,11 +34,12 @@ notebooks: $(STAMP)
 	done
 	$(MAKE) readme
 
-# The README's computed blocks (experiments 4 and 5) from data/: run it after committing new runs.
+# The README's computed blocks (experiments 4, 5 and 6) from data/: run it after committing new runs.
 readme: $(STAMP)
-	$(BIN)/python -c "from igx_lite.experiments import exp4_report, exp5; \
+	$(BIN)/python -c "from igx_lite.experiments import exp4_report, exp5, exp6; \
 		exp4_report.write_readme_block('README.md', 'data'); \
-		exp4_report.write_readme_block('README.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block)"
+		exp4_report.write_readme_block('README.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block); \
+		exp4_report.write_readme_block('README.md', 'data', exp6.README_START, exp6.README_END, exp6.readme_block)"
 
 # As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)

@@ -31,7 +31,7 @@ from igx_lite.rollout import replay
 DRIVERS = ("round_robin", "prey", "random", "predators")
 POLICIES = ("random", "policy", "driver_random")
 RETURNS = ("restore", "replay")
-STARTS = ("archive", "episode_end")
+STARTS = ("archive", "episode_end", "earlier")
 MAX_SELECTION_POWER = 50.0
 """Above it, 1 / (chosen + 1) ** power underflows to zero for every cell once each has been chosen
 a few hundred thousand times (a float's smallest value is about 1e-308), leaving nothing to select."""
@@ -70,8 +70,15 @@ class GoExploreConfig:
     (without: only each episode's reset state, where exploration starts from)."""
     start: str = "archive"
     """Where a phase starts: "archive" (Go-Explore: a cell of the driver's archive, chosen and returned to),
-    or "episode_end" (a matched continuation: the phase goes on from the state the training episode ended
-    in, with the same length, actions and arena rule; no archive is kept or chosen from; experiment 5)."""
+    "episode_end" (a continuation: the phase goes on from the state the training episode ended in, with the
+    same length, actions and arena rule; no archive is kept or chosen from; experiment 5), or "earlier" (a
+    state of the same training episode before its end, drawn uniformly from its frames 0..T-1; no archive;
+    experiment 6)."""
+    fill: bool = False
+    """Spend exactly ``explore_steps`` steps after every episode: a phase that ends early (its driver left the
+    arena) is followed by another from a fresh start of the same kind (another cell chosen from the archive,
+    the episode's end state again, another earlier state), with the next driver, until the steps are spent.
+    Every arm then adds the same data per episode by construction (experiment 6). Without it: one phase."""
     arena_only: bool = False
     """Keep the phases in the game: only positions inside the arena (|x|, |y| < 1) make cells, and a
     phase ends once its driver has left the arena (the live preset). Without it (the paper, Go-Explore)
@@ -241,14 +248,15 @@ class GoExplore:
         """Whether phases start from archive cells (else from the episode's end, and no archive is kept)."""
         return self.config.start == "archive"
 
-    def explore(self, buffer, episode: int, learner=None, end=None) -> dict:
-        """One exploration phase; its transitions go into ``buffer``. Returns what it did.
-
-        ``end`` (a :class:`~igx_lite.env.GameState`): where the training episode ended, the phase's start
-        when ``start="episode_end"``."""
+    def begin(self, episode: int, end=None, frames=None) -> dict | None:
+        """Start one phase: choose its driver and its start, and put ``self.game`` there. Returns the phase so
+        far (its driver, cell, start entry, observation, first frame); only its driver and ``steps=0`` when the
+        driver's archive is empty. ``end``: the state the episode ended in (``start="episode_end"``); ``frames``: the episode's
+        states before its end, frames 0..T-1 (``start="earlier"``)."""
         agent = self.driver()
         self.phases += 1
-        if self.keeps_archive:
+        cell, none = None, (np.zeros((0, self.n_agents), np.int8), np.zeros(self.n_agents))
+        if self.config.start == "archive":
             archive = self.archives[agent]
             if len(archive) == 0:
                 return {"agent": agent, "steps": 0}
@@ -256,30 +264,70 @@ class GoExplore:
             entry = archive.entries[cell]
             obs = self.go(entry)
         else:
-            if end is None:
-                raise ValueError('start="episode_end" needs the episode\'s end state: explore(..., end=snapshot)')
-            cell, entry = None, CellEntry(0, np.zeros((0, self.n_agents), np.int8), np.zeros(self.n_agents), end, episode)
-            obs = self.game.restore(end)
-        positions, returns, snapshots = [self.game.pos.copy()], [entry.returns], [entry.snapshot]
-        new_actions, rewards, a = [], [], self.rng.integers(0, N_ACTIONS, self.n_agents)
-        for _ in range(self.config.explore_steps):
-            a = self.explore_actions(obs, a, learner, driver=agent)
-            next_obs, r, _ = self.game.step(a)
-            buffer.add(obs, a, r, next_obs)
-            obs = next_obs
-            new_actions.append(a)
-            rewards.append(r)
-            positions.append(self.game.pos.copy())
-            returns.append(returns[-1] + r)
-            snapshots.append(self.game.snapshot())
-            if self.config.arena_only and not inside_arena(self.game.pos[agent]):
-                break  # the driver left the game: the phase ends here
+            name, state = ("end", end) if self.config.start == "episode_end" else ("frames", frames)
+            if state is None or (name == "frames" and len(frames) == 0):
+                raise ValueError(f'start="{self.config.start}" needs the episode\'s {name}: explore(..., {name}=...)')
+            if name == "frames":
+                state = frames[int(self.rng.integers(len(frames)))]
+            entry = CellEntry(0, *none, state, episode)
+            obs = self.game.restore(state)
+        return {"agent": agent, "cell": cell, "entry": entry, "obs": obs, "positions": [self.game.pos.copy()],
+                "returns": [entry.returns], "snapshots": [entry.snapshot], "actions": [], "rewards": [],
+                "a": self.rng.integers(0, N_ACTIONS, self.n_agents)}
+
+    def record(self, phase: dict, a: np.ndarray, r: np.ndarray, pos: np.ndarray, snapshot) -> bool:
+        """One step of ``phase``: joint action ``a``, rewards ``r``, then positions ``pos`` and the game's
+        ``snapshot``. True when the phase ends here (the driver has left the arena)."""
+        phase["actions"].append(a)
+        phase["rewards"].append(r)
+        phase["positions"].append(pos)
+        phase["returns"].append(phase["returns"][-1] + r)
+        phase["snapshots"].append(snapshot)
+        return self.config.arena_only and not inside_arena(pos[phase["agent"]])
+
+    def end(self, phase: dict, episode: int) -> dict:
+        """Close ``phase``: the cells it reached into the archives; what it did."""
+        entry = phase["entry"]
         if self.keeps_archive:
-            actions = np.concatenate([entry.actions, np.array(new_actions, dtype=entry.actions.dtype)])
-            self.add_trajectory(entry.seed, actions, np.array(positions), np.array(returns), snapshots, episode,
-                                start=entry.length)
-        return {"agent": agent, "cell": cell, "steps": len(new_actions), "start": entry.length,
-                "positions": np.array(positions), "rewards": np.array(rewards)}
+            actions = np.concatenate([entry.actions, np.array(phase["actions"], dtype=entry.actions.dtype)])
+            self.add_trajectory(entry.seed, actions, np.array(phase["positions"]), np.array(phase["returns"]),
+                                phase["snapshots"], episode, start=entry.length)
+        return {"agent": phase["agent"], "cell": phase["cell"], "steps": len(phase["actions"]), "start": entry.length,
+                "positions": np.array(phase["positions"]), "rewards": np.array(phase["rewards"]).reshape(-1, self.n_agents)}
+
+    @staticmethod
+    def joined(parts: list[dict]) -> dict:
+        """The phases after one episode as one record (``fill``): the first's driver, cell and start, every
+        phase's steps; ``positions`` holds the first phase's start, then every step of every phase, and
+        ``starts`` the index in it where each phase began."""
+        if len(parts) == 1:
+            return parts[0]
+        return {**parts[0], "steps": sum(p["steps"] for p in parts), "phases": len(parts),
+                "starts": np.cumsum([0] + [p["steps"] for p in parts[:-1]]),
+                "positions": np.concatenate([parts[0]["positions"][:1]] + [p["positions"][1:] for p in parts]),
+                "rewards": np.concatenate([p["rewards"] for p in parts])}
+
+    def explore(self, buffer, episode: int, learner=None, end=None, frames=None) -> dict:
+        """The exploration after one training episode, its transitions into ``buffer``; returns what it did.
+        One phase, or with ``fill`` as many as it takes to spend ``explore_steps`` steps. ``end``, ``frames``:
+        the episode's end state and its earlier states, the starts of ``start="episode_end"`` and ``"earlier"``."""
+        budget, parts = self.config.explore_steps, []
+        while budget > 0:
+            phase = self.begin(episode, end, frames)
+            if "entry" not in phase:  # an empty archive: nowhere to return to
+                parts.append(phase)
+                break
+            obs = phase["obs"]
+            for _ in range(budget):
+                phase["a"] = self.explore_actions(obs, phase["a"], learner, driver=phase["agent"])
+                next_obs, r, _ = self.game.step(phase["a"])
+                buffer.add(obs, phase["a"], r, next_obs)
+                obs = next_obs
+                if self.record(phase, phase["a"], r, self.game.pos.copy(), self.game.snapshot()):
+                    break  # the driver left the game: the phase ends here
+            parts.append(self.end(phase, episode))
+            budget = budget - parts[-1]["steps"] if self.config.fill else 0
+        return self.joined(parts)
 
     # -- checkpoints --------------------------------------------------------------------
     def state_dict(self) -> dict:

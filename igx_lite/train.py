@@ -147,6 +147,7 @@ class Trainer:
         keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
         start = self.env_steps + self.explore_steps  # every step so far, exploration included
         positions, returns, snapshots, actions, step_rewards = [self.game.pos.copy()], [total], [None], [], []
+        frames = [self.game.snapshot()] if self.needs_frames else None  # where an "earlier" phase may start
         while not done:
             a = self.learner.act(obs, self.act_rng)
             next_obs, rewards, done = self.game.step(a)
@@ -161,19 +162,28 @@ class Trainer:
             if keep:
                 returns.append(total)
                 snapshots.append(self.game.snapshot())
+            if frames is not None and not done:
+                frames.append(self.game.snapshot())
         return self.end_episode(seed, start, total, positions, actions, step_rewards, returns, snapshots,
-                                end=self.game.snapshot())
+                                end=self.game.snapshot(), frames=frames)
 
-    def end_episode(self, seed, start, total, positions, actions, step_rewards, returns, snapshots, end=None):
+    @property
+    def needs_frames(self) -> bool:
+        """Whether an episode keeps its states before its end: the starts of phases with ``start="earlier"``."""
+        return self.explorer is not None and self.config.goexplore.start == "earlier"
+
+    def end_episode(self, seed, start, total, positions, actions, step_rewards, returns, snapshots, end=None,
+                    frames=None):
         """What follows an episode's steps: coverage and the archives, then the exploration phase (``end``: the
-        state the episode ended in, where a continuation starts), then its counts. Returns the episode's return."""
+        state the episode ended in, where a continuation starts; ``frames``: its states before the end, where an
+        earlier start is drawn from), then its counts. Returns the episode's return."""
         positions, actions = self.archive_episode(seed, positions, actions, returns, snapshots)
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (interpretation 03.3).
             # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
             phase = self.explorer.explore(self.buffer, self.episode, self.learner,
-                                          end=None if self.explorer.keeps_archive else end)
+                                          end=None if self.explorer.keeps_archive else end, frames=frames)
         self.count_phase(seed, start, positions, actions, step_rewards, phase)
         return total
 

@@ -236,3 +236,13 @@ def test_runs_resumed_at_different_episodes_catch_up_and_train_together(tmp_path
     for c, o in zip(configs, outs):
         result = compare_runs(tmp_path / "single" / f"seed_{c.seed}", o)
         assert reproduced(result), result
+
+
+@pytest.mark.parametrize("start", ["archive", "episode_end", "earlier"])
+def test_phases_that_fill_their_steps_from_every_kind_of_start(start):
+    """Experiment 6's phases: every seed spends exactly explore_steps per episode, in as many phases as it takes;
+    the seeds begin their next phases at different steps of the lockstep."""
+    config = small_run("ge", goexplore=GoExploreConfig(explore_steps=10, start=start, fill=True, **LIVE_GOEXPLORE))
+    references, batch = check_equal(config)
+    assert all(t.explore_steps == 10 * t.episode for t in batch.trainers)
+    assert any(t.explorer.phases > t.episode for t in references), "some phase must end early and be followed"

@@ -169,7 +169,7 @@ def test_with_driver_predators_the_prey_never_drives_a_phase():
         drivers.append(explorer.driver())
         explorer.phases += 1
     assert drivers == [0, 1, 2, 0, 1, 2, 0]
-    with pytest.raises(ConfigError, match="start = 'cells' is not allowed: expected one of archive, episode_end"):
+    with pytest.raises(ConfigError, match="start = 'cells' is not allowed: expected one of archive, episode_end, earlier"):
         GoExploreConfig(start="cells")
 
 
@@ -206,5 +206,51 @@ def test_a_matched_continuation_with_the_arena_rule_ends_a_phase_when_its_driver
 
 def test_a_killed_matched_continuation_resumes_exactly(tmp_path, monkeypatch):
     config = continuation()
+    train_run(config, tmp_path / "whole", progress=False)
+    assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at=2)
+
+
+def filled(start: str, **changes):
+    """A small run whose phases spend exactly 6 steps after every episode (experiment 6's rule)."""
+    from igx_lite.goexplore import GoExploreConfig as Config
+
+    goexplore = Config(explore_steps=6, start=start, fill=True, explore_policy="driver_random", repeat_prob=0.0,
+                       arena_only=True, **changes)
+    return small_run("ge", seed=3, goexplore=goexplore)
+
+
+@pytest.mark.parametrize("start", ["archive", "episode_end", "earlier"])
+def test_with_fill_every_episode_adds_exactly_its_steps_in_phases_that_each_keep_the_arena_rule(start):
+    trainer = Trainer(filled(start))
+    followed = 0
+    for _ in range(30):
+        trainer.run_episode()
+        trainer.episode += 1
+        phase = trainer.last_episode["phase"]
+        assert phase["steps"] == 6 and len(phase["rewards"]) == 6 and len(phase["positions"]) == 7
+        followed += phase.get("phases", 1) > 1
+        starts = list(phase.get("starts", [0])) + [6]
+        assert all(end > first for first, end in zip(starts, starts[1:])), "every phase takes at least one step"
+    assert trainer.explore_steps == 30 * 6 and trainer.env_steps + trainer.explore_steps == 30 * (20 + 6)
+    assert followed > 0, "some phase must end early here for the rule to be tested"
+    assert trainer.explorer.phases > 30
+
+
+def test_an_earlier_start_is_a_state_of_the_same_episode_before_its_end():
+    trainer = Trainer(filled("earlier", driver="predators"))
+    for _ in range(6):
+        trainer.run_episode()
+        trainer.episode += 1
+        episode, phase = trainer.last_episode, trainer.last_episode["phase"]
+        earlier = episode["positions"][:-1]  # frames 0..T-1
+        hit = [k for k, frame in enumerate(earlier) if np.array_equal(frame, phase["positions"][0])]
+        assert hit, "the phase must start at one of the episode's frames before its end"
+    assert all(len(a) == 0 for a in trainer.explorer.archives)
+    with pytest.raises(ValueError, match='start="earlier" needs the episode\'s frames'):
+        trainer.explorer.explore(trainer.buffer, 0, end=None, frames=None)
+
+
+def test_a_killed_run_with_filled_earlier_phases_resumes_exactly(tmp_path, monkeypatch):
+    config = filled("earlier")
     train_run(config, tmp_path / "whole", progress=False)
     assert_a_killed_run_resumes_exactly(config, tmp_path, monkeypatch, die_at=2)

@@ -106,6 +106,16 @@ def test_the_readme_carries_experiment_5s_state_as_data_holds_it():
     assert block == readme_block(DATA), "the README's experiment-5 block is stale: run `make readme`"
 
 
+def test_the_readme_carries_experiment_6s_state_as_data_holds_it():
+    """Likewise experiment 6's block (igx_lite.experiments.exp6.readme_block): while its sweep runs, the count of
+    finished runs; once every run is in, its verdict."""
+    from igx_lite.experiments.exp6 import README_END, README_START, readme_block
+
+    text = (repository_root() / "README.md").read_text()
+    block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
+    assert block == readme_block(DATA), "the README's experiment-6 block is stale: run `make readme`"
+
+
 def test_a_reproduction_on_another_machine_is_read_arm_by_arm_against_the_first():
     """The committed experiment 4 against a copy in which one arm caught 12 more per episode on every seed
     (a second machine's record): the verdict line, and only that arm named as differing, by Holm."""

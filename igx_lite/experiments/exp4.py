@@ -99,7 +99,7 @@ def arm_config(arm: Arm, seed: int, episodes: int = EPISODES) -> TrainConfig:
     return TrainConfig(
         method=arm.method, episodes=episodes, seed=seed, game=GameConfig(max_steps=100), maddpg=maddpg,
         icm=icm if arm.method in CURIOUS else ICMConfig(),
-        goexplore=(replace(goexplore, explore_steps=EXPLORE_STEPS, **dict(arm.phases)) if arm.method in EXPLORING
+        goexplore=(replace(goexplore, **{"explore_steps": EXPLORE_STEPS, **dict(arm.phases)}) if arm.method in EXPLORING
                    else GoExploreConfig()),
         prey="frozen", prey_model=PREY_MODEL, eval_every=EVAL_EVERY, checkpoint_every=5 * EVAL_EVERY, test_episodes=TEST_EPISODES)
 

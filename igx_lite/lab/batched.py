@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError
 from igx_lite.evader import FrozenPolicy, evader_actions
-from igx_lite.goexplore import CellEntry, inside_arena
+from igx_lite.goexplore import GoExplore, inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
 from igx_lite.train import Trainer
@@ -213,6 +213,7 @@ class BatchTrainer:
         starts = [t.env_steps + t.explore_steps for t in trainers]
         positions, returns, snapshots, actions, step_rewards = [game.pos.copy()], [total], [[None] * self.n_seeds], [], []
         rngs = [t.act_rng for t in trainers]
+        frames = [[game.snapshot(s)] for s in range(self.n_seeds)] if first.needs_frames else None
         while not done:
             a = self.act(obs, rngs)
             next_obs, rewards, done = game.step(a)
@@ -233,63 +234,48 @@ class BatchTrainer:
             if keep:
                 returns.append(total)
                 snapshots.append([game.snapshot(s) for s in range(self.n_seeds)])
+            if frames is not None and not done:
+                for s, f in enumerate(frames):
+                    f.append(game.snapshot(s))
         # Trainer.end_episode for every seed: its archive first, then every seed's phase in lockstep, then the counts.
         records = [t.archive_episode(seeds[s], [p[s] for p in positions], [x[s] for x in actions],
                                      [r[s] for r in returns], [x[s] for x in snapshots]) for s, t in enumerate(trainers)]
-        phases = (self.explore_phases([game.snapshot(s) for s in range(self.n_seeds)]) if first.explorer is not None
-                  else [None] * self.n_seeds)
+        phases = (self.explore_phases([game.snapshot(s) for s in range(self.n_seeds)], frames)
+                  if first.explorer is not None else [None] * self.n_seeds)
         for s, (t, (pos, act)) in enumerate(zip(trainers, records)):
             t.count_phase(seeds[s], starts[s], pos, act, [r[s] for r in step_rewards], phases[s])
         return total
 
-    def explore_phases(self, ends: list) -> list[dict]:
-        """Every seed's ``GoExplore.explore`` (``ends``: where each seed's episode ended), their steps in lockstep
-        in one batched game. A seed's explorer chooses its cell and returns to it in its own game, draws its
-        actions from its own generator and adds to its own archive, as the reference does; a phase that ends
-        early (its driver left the arena) leaves the others going."""
+    def explore_phases(self, ends: list, frames: list | None = None) -> list[dict]:
+        """Every seed's ``GoExplore.explore`` (``ends``: where each seed's episode ended; ``frames``: each seed's
+        states before its end), their steps in lockstep in one batched game. A seed's explorer begins and ends
+        its phases with ``GoExplore.begin`` and ``GoExplore.end`` (choosing its start, returning there in its own
+        game, adding to its own archive) and draws its actions from its own generator, as the reference does; a
+        phase that ends early (its driver left the arena) leaves the others going, and with ``fill`` the seed
+        begins its next phase at once, in its slot of the batched game."""
         trainers, S, A = self.trainers, self.n_seeds, self.game.n_agents
         explorers = [t.explorer for t in trainers]
         cfg = explorers[0].config
-        phases, live, states = [None] * S, {}, {}
-        for s, (t, x) in enumerate(zip(trainers, explorers)):
-            agent = x.driver()
-            x.phases += 1
-            if x.keeps_archive:
-                archive = x.archives[agent]
-                if len(archive) == 0:
-                    phases[s] = {"agent": agent, "steps": 0}
-                    continue
-                cell = archive.select(x.rng, cfg.selection_power)
-                entry = archive.entries[cell]
-                x.go(entry)
-            else:
-                cell = None
-                entry = CellEntry(0, np.zeros((0, A), np.int8), np.zeros(A), ends[s], t.episode)
-                x.game.restore(ends[s])
-            states[s] = x.game.snapshot()
-            live[s] = {"agent": agent, "cell": cell, "entry": entry, "positions": [x.game.pos.copy()],
-                       "returns": [entry.returns], "snapshots": [entry.snapshot], "actions": [], "rewards": [],
-                       "a": x.rng.integers(0, N_ACTIONS, A)}
+        parts, live, states = [[] for _ in range(S)], {}, {}
+        frames = frames or [None] * S
 
-        def finish(s: int) -> None:
-            phase, x = live.pop(s), explorers[s]
-            entry = phase["entry"]
-            if x.keeps_archive:
-                actions = np.concatenate([entry.actions, np.array(phase["actions"], dtype=entry.actions.dtype)])
-                x.add_trajectory(entry.seed, actions, np.array(phase["positions"]), np.array(phase["returns"]),
-                                 phase["snapshots"], trainers[s].episode, start=entry.length)
-            phases[s] = {"agent": phase["agent"], "cell": phase["cell"], "steps": len(phase["actions"]),
-                         "start": entry.length, "positions": np.array(phase["positions"]),
-                         "rewards": np.array(phase["rewards"])}
+        def begin(s: int) -> bool:
+            """Begin seed s's next phase; False if its archive was empty (then it has no phase)."""
+            phase = explorers[s].begin(trainers[s].episode, ends[s], frames[s])
+            if "entry" not in phase:
+                parts[s].append(phase)
+                return False
+            live[s], states[s] = phase, explorers[s].game.snapshot()
+            return True
 
-        if not live:
-            return phases
-        game = self._explore_game
-        obs = game.load(states)
-        uses_policy = cfg.explore_policy in ("policy", "driver_random")
-        for _ in range(cfg.explore_steps):
-            if not live:
-                break
+        for s in range(S):
+            begin(s)
+        budget = {s: cfg.explore_steps for s in live}
+        if live:
+            game = self._explore_game
+            obs = game.load(states)
+            uses_policy = cfg.explore_policy in ("policy", "driver_random")
+        while live:
             logits = self.learner.logits(obs) if uses_policy else None
             actions = np.zeros((S, A), dtype=np.int64)  # the games of seeds without a phase step idly
             for s, phase in live.items():
@@ -301,19 +287,18 @@ class BatchTrainer:
             ended = []
             for s, phase in live.items():
                 trainers[s].buffer.add(obs[s], phase["a"], rewards[s], next_obs[s])
-                phase["actions"].append(phase["a"])
-                phase["rewards"].append(rewards[s])
-                phase["positions"].append(game.pos[s].copy())
-                phase["returns"].append(phase["returns"][-1] + rewards[s])
-                phase["snapshots"].append(game.snapshot(s))
-                if cfg.arena_only and not inside_arena(game.pos[s, phase["agent"]]):
-                    ended.append(s)  # the driver left the game: its phase ends here
+                budget[s] -= 1
+                left = explorers[s].record(phase, phase["a"], rewards[s], game.pos[s].copy(), game.snapshot(s))
+                if left or budget[s] == 0:
+                    ended.append(s)  # the driver left the game, or the steps are spent: the phase ends here
+            obs, states = next_obs, {}
             for s in ended:
-                finish(s)
-            obs = next_obs
-        for s in list(live):
-            finish(s)
-        return phases
+                parts[s].append(explorers[s].end(live.pop(s), trainers[s].episode))
+                if cfg.fill and budget[s] > 0:
+                    begin(s)
+            if states:  # the seeds that begin another phase, in their slots
+                obs = game.load(states)
+        return [GoExplore.joined(p) for p in parts]
 
     # -- the loop, as Trainer.train -------------------------------------------------------------
     def train(self, on_checkpoint=None, progress: bool = True, until: int | None = None) -> None:

@@ -26,7 +26,7 @@ TRAIN_DOCS = field_docs(TrainConfig)
 
 
 def reproduce_target(text: str) -> str:
-    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4", "exp5"]
+    allowed = ["all", "baseline", "pilot", "recording", *EXPERIMENTS, "exp4", "exp5", "exp6"]
     if text not in allowed:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(allowed)}, got {text!r}")
     return text
@@ -110,13 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
         "'baseline' writes the random-play baselines.",
     )
     repro.add_argument("what", nargs="*", metavar="WHAT", type=reproduce_target,
-                       help="all (the default: exp1 exp2 exp3, exp4, exp5 and the baseline), baseline, exp1, exp2, exp3, "
+                       help="all (the default: exp1 exp2 exp3, exp4, exp5, exp6 and the baseline), baseline, exp1, exp2, exp3, "
                        "exp4 (does exploration help the predators? a fixed prey, 5 arms x 30 seeds: hours), exp5 (what do "
-                       "Go-Explore's phases do? 5 arms x 50 seeds: hours), recording (a "
+                       "Go-Explore's phases do? 5 arms x 50 seeds: hours), exp6 (at equal phase data, does where a phase "
+                       "starts matter? 4 arms x 80 seeds: hours), recording (a "
                        "training recording of experiment 1's I-Go-Explore, seed 0), or pilot "
                        "(the live preset's curiosity scale, chosen on pilot seeds)")
     repro.add_argument("--seeds", type=bounded_int(1, MAX_SEED + 1, f" (run seeds are 0..{MAX_SEED})"), default=None,
-                       help="seeds per run group (default: 5; exp4: 30; exp5: 50)")
+                       help="seeds per run group (default: 5; exp4: 30; exp5: 50; exp6: 80)")
     repro.add_argument("--preset", choices=list(REGIMES), default="default",
                        help="default: one update per 100 steps (minutes); per-step: one per step (hours); "
                        "live, per-step-live: the same with live curiosity and exploration")
@@ -261,7 +262,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
     out = args.out or ("runs/smoke" if args.smoke else "data")
     what = set(args.what) or {"all"}
     names = [n for n in EXPERIMENTS if n in what or "all" in what]
-    own_seeds = args.seeds if what & {"exp4", "exp5"} and args.seeds is not None else None  # None: their own
+    own_seeds = args.seeds if what & {"exp4", "exp5", "exp6"} and args.seeds is not None else None  # None: their own
     args.seeds = 5 if args.seeds is None else args.seeds
     check_output_folder(out)
     if names:  # every check of the sweep before the cluster's seconds and the baseline's minutes
@@ -300,6 +301,12 @@ def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | N
 
         seeds = 2 if args.smoke else own_seeds or SEEDS
         reproduce_exp5(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor,
+                       batch_seeds=args.batch_seeds)
+    if "exp6" in what or "all" in what:
+        from igx_lite.experiments.exp6 import SEEDS, reproduce_exp6
+
+        seeds = 2 if args.smoke else own_seeds or SEEDS
+        reproduce_exp6(out=out, seeds=seeds, workers=args.workers, smoke=args.smoke, executor=executor,
                        batch_seeds=args.batch_seeds)
 
 

@@ -163,6 +163,7 @@ def finish_run(trainer: Trainer, out: Path, resumed_at: int, command, test: dict
         "train_seconds": round(trainer.train_seconds, 3),
         "env_steps": trainer.env_steps,
         "explore_steps": trainer.explore_steps,
+        **({"explore_phases": trainer.explorer.phases} if trainer.explorer is not None else {}),
         "updates": trainer.updates,
         "test": trainer.test() if test is None else test,
         "exploration": exploration_summary(trainer),
