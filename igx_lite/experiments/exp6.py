@@ -85,9 +85,8 @@ def reproduce_exp6(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
                     batch_seeds=batch_seeds, first_seed=FIRST_SEED)
 
 
-DESIGN_COMMIT = None
-"""The commit that holds notebook 09's design cells, made before any run of experiment 6 existed (set once it is
-made)."""
+DESIGN_COMMIT = "e5196b3"
+"""The commit that holds notebook 09's design cells, made before any run of experiment 6 existed."""
 README_START = "<!-- exp6 state: written by igx_lite.experiments.exp6.readme_block from data/exp6 -->"
 README_END = "<!-- /exp6 state -->"
 VERDICTS = {"HELPS": "at equal data, starting at archive cells helps",
