@@ -26,7 +26,7 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
 
 # Re-execute every notebook in full mode (IGX_SMOKE unset; MPLBACKEND unset, so figures are drawn inline
-# and kept) and store its outputs in place; then the README's experiment-4 block from data/exp4.
+# and kept) and store its outputs in place; then the computed blocks of docs/results.md from data/.
 notebooks: $(STAMP)
 	cd notebooks && for nb in *.ipynb; do \
 		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
@@ -34,12 +34,12 @@ notebooks: $(STAMP)
 	done
 	$(MAKE) readme
 
-# The README's computed blocks (experiments 4, 5 and 6) from data/: run it after committing new runs.
+# The computed blocks of docs/results.md (experiments 4, 5 and 6) from data/: run it after committing new runs.
 readme: $(STAMP)
 	$(BIN)/python -c "from igx_lite.experiments import exp4_report, exp5, exp6; \
-		exp4_report.write_readme_block('README.md', 'data'); \
-		exp4_report.write_readme_block('README.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block); \
-		exp4_report.write_readme_block('README.md', 'data', exp6.README_START, exp6.README_END, exp6.readme_block)"
+		exp4_report.write_readme_block('docs/results.md', 'data'); \
+		exp4_report.write_readme_block('docs/results.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block); \
+		exp4_report.write_readme_block('docs/results.md', 'data', exp6.README_START, exp6.README_END, exp6.readme_block)"
 
 # As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)

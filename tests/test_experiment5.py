@@ -52,7 +52,7 @@ def test_a_smoke_sweep_of_experiment_5_from_the_command_line_writes_its_runs_tab
     text = (tmp_path / "exp5" / "results.md").read_text()
     assert text.startswith("exp5: ") and "primary: Go-Explore (live) vs Matched continuation" in text
     reading = exp5.exp5_reading(stored, tmp_path).splitlines()
-    assert reading[0].startswith("1. Primary, Go-Explore (live) minus Matched continuation")
+    assert reading[0].startswith("1. Primary, Go-Explore (live) minus End-state continuation")  # exp5.LABELS
     assert [line[:3] for line in reading if line[:1].isdigit()] == ["1. ", "2. ", "3. ", "4. ", "5. "]
 
 
@@ -63,7 +63,21 @@ def test_the_reading_measures_the_continuations_transitions_from_the_committed_s
     for label, folder in (("Matched continuation", "continuation"), ("Go-Explore (live)", "ge_live")):
         steps = [json.loads((ROOT / "data" / "exp5" / folder / f"seed_{m['seed']}" / "summary.json").read_text())
                  ["explore_steps"] for m in record["measures"][label]]
-        assert f"{label}'s {'phases added ' * (folder == 'continuation')}{sum(steps) / len(steps):,.0f}" in line, (label, line)
+        shown = exp5.LABELS.get(label, label)  # the label written after the results
+        assert f"{shown}'s {'phases added ' * (folder == 'continuation')}{sum(steps) / len(steps):,.0f}" in line, (label, line)
+
+
+def test_the_renamed_label_reaches_every_table_and_reading_and_the_record_keeps_the_registered_one():
+    record = json.loads((ROOT / "data" / "exp5" / "results.json").read_text())
+    assert "Matched continuation" in record["measures"]  # results.json: as the design registered it
+    shown = exp5.relabel(record)
+    assert "End-state continuation" in shown["measures"] and "Matched continuation" not in shown["measures"]
+    assert shown["analysis"]["primary"]["b"] == "End-state continuation"
+    assert exp5.relabel(shown) == shown  # applying it twice changes nothing
+    block = exp5.readme_block(ROOT / "data")
+    assert "Matched continuation" not in block.replace('"Matched continuation"', "")
+    verdict = exp5.verdict(record, ROOT / "data")
+    assert verdict.startswith("returning to the archive helps, by the design's test") and "does not isolate" in verdict
 
 
 def test_notebook_08s_design_cells_are_the_ones_committed_before_the_runs():

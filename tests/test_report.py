@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from igx_lite.experiments.exp4_report import folded
 from igx_lite.experiments.report import Report, interval
 from igx_lite.experiments.statistics import ci95, smallest_detectable_difference
 from igx_lite.experiments.verdicts import Verdict, compare_values, judge
@@ -84,13 +85,13 @@ def test_experiment_4_is_shown_only_when_complete_and_its_conclusion_follows_the
 def test_the_readmes_experiment_4_block_is_what_the_committed_data_give(tmp_path):
     from igx_lite.experiments.exp4_report import README_END, README_START, readme_block, write_readme_block
 
-    text = (repository_root() / "README.md").read_text()
+    text = (repository_root() / "docs" / "results.md").read_text()
     block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
-    assert block == readme_block(DATA), "the README's experiment-4 block is stale: run `make notebooks`"
+    assert block == folded(readme_block(DATA)), "docs/results.md's experiment-4 block is stale: run `make readme`"
     copy = tmp_path / "README.md"
     copy.write_text("# title\n" + README_START + "\nold\n" + README_END + "\ntail\n")
     write_readme_block(copy, DATA)
-    assert copy.read_text() == f"# title\n{README_START}\n{readme_block(DATA)}\n{README_END}\ntail\n"
+    assert copy.read_text() == f"# title\n{README_START}\n{folded(readme_block(DATA))}\n{README_END}\ntail\n"
     (tmp_path / "other.md").write_text("no block here\n")
     with pytest.raises(ValueError, match="has no such block"):
         write_readme_block(tmp_path / "other.md", DATA)
@@ -101,9 +102,9 @@ def test_the_readme_carries_experiment_5s_state_as_data_holds_it():
     stale count of finished runs, or a verdict the data do not hold, fails here (run `make readme`)."""
     from igx_lite.experiments.exp5 import README_END, README_START, readme_block
 
-    text = (repository_root() / "README.md").read_text()
+    text = (repository_root() / "docs" / "results.md").read_text()
     block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
-    assert block == readme_block(DATA), "the README's experiment-5 block is stale: run `make readme`"
+    assert block == folded(readme_block(DATA)), "docs/results.md's experiment-5 block is stale: run `make readme`"
 
 
 def test_the_readme_carries_experiment_6s_state_as_data_holds_it():
@@ -111,9 +112,9 @@ def test_the_readme_carries_experiment_6s_state_as_data_holds_it():
     finished runs; once every run is in, its verdict."""
     from igx_lite.experiments.exp6 import README_END, README_START, readme_block
 
-    text = (repository_root() / "README.md").read_text()
+    text = (repository_root() / "docs" / "results.md").read_text()
     block = text.split(README_START, 1)[1].split(README_END, 1)[0].strip()
-    assert block == readme_block(DATA), "the README's experiment-6 block is stale: run `make readme`"
+    assert block == folded(readme_block(DATA)), "docs/results.md's experiment-6 block is stale: run `make readme`"
 
 
 def test_a_reproduction_on_another_machine_is_read_arm_by_arm_against_the_first():
@@ -134,9 +135,16 @@ def test_a_reproduction_on_another_machine_is_read_arm_by_arm_against_the_first(
     assert lines[0].endswith("The same verdict.")  # the primary does not involve the shifted arm
     icm = next(line for line in lines if line.strip().startswith("ICM (live):"))
     assert "15.15 and 27.15, +12.00" in icm and "Holm p = 0.00" in icm
-    assert lines[-2] == "5. The machines differ detectably for ICM (live)."
-    assert lines[-1].startswith("6. Seed by seed") and "ICM (live) +1.00" in lines[-1]  # shifted, not reordered
-    assert "No arm differs" in reproduction_reading(first, copy.deepcopy(first)).splitlines()[-2]
+    numbered = {line[:2]: line for line in lines if line[:1].isdigit()}  # the reading's lines by number
+    assert numbered["5."] == "5. The machines differ detectably for ICM (live)."
+    assert numbered["6."].startswith("6. Seed by seed") and "ICM (live) +1.00" in numbered["6."]  # shifted, not reordered
+    assert "5. No arm differs" in reproduction_reading(first, copy.deepcopy(first))
+    # 7: both machines' primary intervals (the same here: the shifted arm is not in the primary comparison);
+    # 8: the arm that caught most on each: the same, since the shifted arm (27.15) is still not the best.
+    assert numbered["7."].startswith("7. The primary comparison on both sweeps together") and "[-8.69, +3.07]" in numbered["7."]
+    assert "a gain of up to 3.1 or a loss of up to 8.7" in numbered["7."] and "not pooled" in numbered["7."]
+    assert numbered["8."].startswith("8. The arm that caught most: on the Intel(R) Xeon(R) Processor, I-Go-Explore (paper)")
+    assert "on the Another CPU, I-Go-Explore (paper) (39.70)" in numbered["8."] and "The same arm on both" in numbered["8."]
     second["measures"].pop("MADDPG")
     with pytest.raises(ValueError, match="different arms"):
         reproduction_reading(first, second)

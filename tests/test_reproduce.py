@@ -83,7 +83,7 @@ def test_the_reproduce_command_defaults_to_all_and_names_what_is_allowed(capsys)
     parser = build_parser()
     assert parser.parse_args(["reproduce"]).what == [] and parser.parse_args(["reproduce", "exp1", "exp3"]).what == ["exp1", "exp3"]
     with pytest.raises(SystemExit) as exit_:
-        parser.parse_args(["reproduce", "exp6"])
+        parser.parse_args(["reproduce", "exp7"])
     assert exit_.value.code == 2 and "expected one of all, baseline, pilot, recording, exp1" in capsys.readouterr().err
 
 

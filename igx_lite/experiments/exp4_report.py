@@ -227,6 +227,24 @@ def reproduction_reading(first: dict, second: dict, alpha: float = 0.05) -> str:
         paired.append(f"{label} {rho.statistic:+.2f} (p = {rho.pvalue:.2f}, {len(seeds)} seeds)")
     lines.append("6. Seed by seed, a seed's catches on one machine against the other's (Spearman rho): "
                  + "; ".join(paired) + ".")
+    a, b = primaries[0]["a"], primaries[0]["b"]
+    intervals = [welch_interval(c[a], c[b]) for c in catches]
+    lines.append(f"7. The primary comparison on both sweeps together: {a} minus {b}, 95% interval (Welch) "
+                 + " and ".join(f"[{lo:+.2f}, {hi:+.2f}] on the {n}" for (lo, hi), n in zip(intervals, names))
+                 + ". The sweeps share their seeds (the same initial weights and episode seeds on both machines), so "
+                 "they are not twice as many independent seeds and are not pooled; each allows what its interval "
+                 f"allows, and between them a gain of up to {max(hi for _, hi in intervals):.1f} or a loss of up to "
+                 f"{max(-lo for lo, _ in intervals):.1f} catches per episode is not ruled out.")
+    best, ranked = [], []
+    for n, c in zip(names, catches):
+        first_arm, second_arm = sorted(c, key=lambda label: -np.mean(c[label]))[:2]
+        top = compare_seeds(c[first_arm], c[second_arm], alpha)
+        best.append(first_arm)
+        ranked.append(f"on the {n}, {first_arm} ({top['mean_a']:.2f}), then {second_arm} ({top['mean_b']:.2f}), "
+                      f"{top['difference']:.2f} apart (Welch p = {top['p']:.3f}, detectable {top['detectable']:.2f})")
+    lines.append("8. The arm that caught most: " + "; ".join(ranked) + ". "
+                 + ("The same arm on both machines" if best[0] == best[1] else "A different arm on each machine")
+                 + "; each pair was picked after looking at the means, so its p is a description, not a test.")
     return "\n".join(lines)
 
 
@@ -271,15 +289,36 @@ def reproduction_block(record: dict, data: str | Path) -> str:
             f"```text\n{reproduction_reading(record, second)}\n```")
 
 
+WIDTH = 116
+"""The longest line of a computed block as the docs hold it."""
+
+
+def folded(text: str, width: int = WIDTH) -> str:
+    """Markdown as the docs hold it: every paragraph of prose, and every line of a fenced block, folded at
+    ``width`` (a fenced line's continuation indented three more spaces than the line)."""
+    import textwrap
+
+    out, fence = [], False
+    for paragraph in text.split("\n"):
+        if paragraph.startswith("```"):
+            fence = not fence
+            out.append(paragraph)
+            continue
+        indent = " " * (len(paragraph) - len(paragraph.lstrip()))
+        out.extend(textwrap.wrap(paragraph, width, subsequent_indent=indent + "   " * fence, break_on_hyphens=False,
+                                 break_long_words=False, drop_whitespace=True) or [""])
+    return "\n".join(out)
+
+
 def write_readme_block(readme: str | Path, data: str | Path, start: str = README_START, end: str = README_END,
                        block=readme_block) -> str:
-    """Rewrite the README's block between ``start`` and ``end`` with ``block(data)`` (experiment 4's by default;
-    ``make readme``); returns the block."""
+    """Rewrite the block between ``start`` and ``end`` of a markdown page (``docs/results.md``) with ``block(data)``
+    (experiment 4's by default), folded at WIDTH (:func:`folded`; ``make readme``); returns what it wrote."""
     readme = Path(readme)
     text = readme.read_text()
     if start not in text or end not in text:
         raise ValueError(f"{readme} has no such block ({start} ... {end})")
     head, rest = text.split(start, 1)
-    written = block(data)
+    written = folded(block(data))
     readme.write_text(f"{head}{start}\n{written}\n{end}{rest.split(end, 1)[1]}")
     return written

@@ -32,7 +32,7 @@ from igx_lite.lab.sweep import RunSpec
 FIRST_SEED = 100
 """Run seeds FIRST_SEED.. FIRST_SEED + SEEDS - 1: never used by experiments 1-4 (0-29) nor their pilots (900-902)."""
 SEEDS = 50
-"""Seeds per arm, chosen before any run (notebook 08: about 6.2 catches per episode detectable at 80%)."""
+"""Seeds per arm, chosen before any run (notebook 08: 6.14 catches per episode detectable at 80% power)."""
 
 
 ARMS = (
@@ -84,6 +84,25 @@ def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
                     batch_seeds=batch_seeds, first_seed=FIRST_SEED)
 
 
+LABELS = {"Matched continuation": "End-state continuation"}
+"""Labels renamed after the results: the continuation was matched to Go-Explore (live) in its rule (length limit,
+actions, arena rule, driver), not in its data. The design cells of notebook 08 and ``results.json`` keep the
+pre-registered label; readings, tables and figures show this one (:func:`relabel`)."""
+
+
+def relabel(record: dict) -> dict:
+    """A copy of experiment 5's ``results.json`` record with LABELS applied to its arms, measures and comparisons."""
+    def name(label):
+        return LABELS.get(label, label)
+
+    a = record["analysis"]
+    return {**record, "arms": {name(k): v for k, v in record["arms"].items()},
+            "measures": {name(k): v for k, v in record["measures"].items()},
+            "analysis": {**a, "arms": {name(k): v for k, v in a["arms"].items()},
+                         "primary": {**a["primary"], "a": name(a["primary"]["a"]), "b": name(a["primary"]["b"])},
+                         "secondary": [{**c, "a": name(c["a"]), "b": name(c["b"])} for c in a["secondary"]]}}
+
+
 DESIGN_COMMIT = "3a0fc34"
 """The commit that holds notebook 08's design cells, made before any run of experiment 5 existed."""
 README_START = "<!-- exp5 state: written by igx_lite.experiments.exp5.readme_block from data/exp5 -->"
@@ -96,12 +115,28 @@ def status(data: str | Path) -> tuple[dict, dict | None, bool]:
     return arms_status(data, "exp5", ARMS, range(FIRST_SEED, FIRST_SEED + SEEDS))
 
 
-def verdict(record: dict) -> str:
-    """The one plain verdict on the primary question, with the smallest difference these seeds detect."""
+def verdict(record: dict, data: str | Path | None = None) -> str:
+    """The one plain verdict on the primary question, with the smallest difference these seeds detect; given
+    ``data`` (the runs' folder), with the confound the runs show in the same sentence: the two arms' phases added
+    different numbers of transitions, so the test does not isolate where a phase starts."""
     p = record["analysis"]["primary"]
     word = next((v for k, v in VERDICTS.items() if p["verdict"] == k), "no detectable effect at this power")
-    return (f"{word}: {p['a']} minus {p['b']} {p['difference']:+.2f} catches per test episode (Welch p = {p['p']:.4f}); "
-            f"the smallest difference these seeds detect with 80% power: {p['detectable']:.2f}")
+    text = (f"{word}, by the design's test: {p['a']} minus {p['b']} {p['difference']:+.2f} catches per test episode "
+            f"(Welch p = {p['p']:.4f}; the smallest difference these seeds detect with 80% power: {p['detectable']:.2f})")
+    if data is None:
+        return text
+    steps = {label: np.mean([s["explore_steps"] for s in phase_summaries(record, data, label)]) for label in (p["a"], p["b"])}
+    return (f"{text}; but the two arms' phases also added different data ({steps[p['a']]:,.0f} against "
+            f"{steps[p['b']]:,.0f} transitions per run), so the test does not isolate where a phase starts")
+
+
+def phase_summaries(record: dict, data: str | Path, label: str) -> list[dict]:
+    """The summaries of one arm's runs (by its label, renamed or as registered)."""
+    from igx_lite.lab.files import read_json
+
+    folder = {LABELS.get(arm.label, arm.label): arm.folder for arm in ARMS} | {arm.label: arm.folder for arm in ARMS}
+    return [read_json(Path(data) / "exp5" / folder[label] / f"seed_{m['seed']}" / "summary.json")
+            for m in record["measures"][label]]
 
 
 def readme_block(data: str | Path) -> str:
@@ -110,16 +145,17 @@ def readme_block(data: str | Path) -> str:
 
     done, record, complete = status(data)
     header = (f"Experiment 5 (notebook 08; design committed in {DESIGN_COMMIT} before any of its runs): does returning "
-              f"to archive cells matter beyond the extra transitions? {PRIMARY[0]} against {PRIMARY[1]}, "
+              f"to archive cells matter beyond the extra transitions? {PRIMARY[0]} against "
+              f"{LABELS.get(PRIMARY[1], PRIMARY[1])}, "
               f"{SEEDS} seeds per arm (run seeds {FIRST_SEED}-{FIRST_SEED + SEEDS - 1}).")
     if not complete:
         return (f"{header}\n\n**Status.** {sum(done.values())} of {SEEDS * len(ARMS)} runs finished ("
                 + ", ".join(f"{k} {v}" for k, v in done.items())
                 + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp5` continues the sweep.")
-    prov = record["provenance"]
-    return (f"{header}\n\n**Verdict: {verdict(record)}.** That is the design's verdict; read it with line 3 of "
-            "the reading below: the two arms of the primary comparison came to differ in the transitions their phases "
-            "add as well as in where the phases start. Computed by `igx_lite.experiments.exp5.verdict` from "
+    prov, record = record["provenance"], relabel(record)
+    return (f"{header}\n\n**Verdict: {verdict(record, data)}.** The verdict word is the design's; line 3 of the "
+            "reading below measures the confound. (The design's label for the continuation is \"Matched continuation\": "
+            "it was matched in its rule, not in its data.) Computed by `igx_lite.experiments.exp5.verdict` from "
             f"`data/exp5/results.json` (`{prov['command']}`, commit {prov['commit'][:7]}, {prov['machine']['cpu']}):"
             f"\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
             "What its arms can and cannot show (written after the results, not part of the design; computed by "
@@ -130,38 +166,42 @@ def readme_block(data: str | Path) -> str:
 def exp5_reading(record: dict, data: str | Path) -> str:
     """What experiment 5's arms can and cannot show, computed from ``results.json`` and the runs' summaries
     (written after the results, not part of the design): experiment 4's reading of each arm
-    (:func:`igx_lite.experiments.exp4_report.exp4_reading`), then whether the matched continuation was matched
-    in the transitions its phases added, what the extra data alone did, and whether a seed's phase length
-    follows its catches."""
+    (:func:`igx_lite.experiments.exp4_report.exp4_reading`), then whether the continuation was matched in the
+    transitions its phases added, what its phase data did against none, and whether a seed's phase length
+    follows its catches. Labels as shown (LABELS)."""
+    from dataclasses import replace
+
     from scipy import stats
 
     from igx_lite.experiments.exp4_report import exp4_reading
-    from igx_lite.lab.files import read_json
 
+    record = relabel(record)  # the labels shown (LABELS); the record may come renamed or as registered
     measures, a = record["measures"], record["analysis"]
-    folder = {arm.label: arm.folder for arm in ARMS}
+    shown = tuple(replace(arm, label=LABELS.get(arm.label, arm.label)) for arm in ARMS)
 
     def summaries(label: str) -> list[dict]:
-        return [read_json(Path(data) / "exp5" / folder[label] / f"seed_{m['seed']}" / "summary.json")
-                for m in measures[label]]
+        return phase_summaries(record, data, label)
 
-    b, c = PRIMARY
+    b, c = (LABELS.get(label, label) for label in PRIMARY)
     steps_b, steps_c = ([s["explore_steps"] for s in summaries(label)] for label in (b, c))
     buffer_b = np.mean([s["env_steps"] + s["explore_steps"] for s in summaries(b)])
     extra = next(s for s in a["secondary"] if (s["a"], s["b"]) == (c, "MADDPG"))
     catches_c = [m["test_contacts"] for m in measures[c]]
     rho, rho_p = stats.spearmanr(steps_c, catches_c)
     lines = [
-        exp4_reading(record, data, ARMS, "exp5"),
-        f"3. Matched in its rule, not in its length: a phase of either arm ends when its driver leaves the arena, and "
+        exp4_reading(record, data, shown, "exp5"),
+        f"3. Matched in its rule, not in its data: a phase of either arm ends when its driver leaves the arena, and "
         f"one that starts where the episode ended starts wherever the agents then are (line 2: its predators are "
         f"inside the arena in fewer of its phase steps). {c}'s phases added {np.mean(steps_c):,.0f} "
         f"transitions per run ({min(steps_c):,}-{max(steps_c):,}), {b}'s {np.mean(steps_b):,.0f} "
         f"({min(steps_b):,}-{max(steps_b):,}): the primary comparison differs in where the phases start and in "
         f"{np.mean(steps_b) - np.mean(steps_c):,.0f} transitions ({(np.mean(steps_b) - np.mean(steps_c)) / buffer_b:.0%} "
         f"of {b}'s buffer).",
-        f"4. The extra data alone, {c} against MADDPG ({np.mean(steps_c):,.0f} more transitions): {extra['difference']:+.2f} "
-        f"catches per episode (Holm p = {extra['p_holm']:.2f}), smallest difference detectable {extra['detectable']:.2f}.",
+        f"4. Phase data from the episode's end, {c} against MADDPG: its phases added {np.mean(steps_c):,.0f} transitions "
+        f"per run, {np.mean(steps_c) / np.mean(steps_b):.0%} of {b}'s, from other starts and with other content (line 2): "
+        f"{extra['difference']:+.2f} catches per episode (Holm p = {extra['p_holm']:.2f}), smallest difference detectable "
+        f"{extra['detectable']:.2f}. This is not the extra data alone: it does not show that {b}'s transitions, "
+        f"without its starts, would do nothing.",
         f"5. Within {c}, a seed's phase steps against its test catches: Spearman rho = {rho:+.2f} (p = {rho_p:.1g}). "
         f"The phase length is partly an outcome (predators that stay in the arena keep their phases going), so this "
         f"is not a dose-response of the data.",
