@@ -84,3 +84,17 @@ def test_notebook_08s_design_cells_are_the_ones_committed_before_the_runs():
     cells = json.loads((ROOT / "notebooks" / "08_experiment5.ipynb").read_text())["cells"]
     design = "\n".join("".join(cells[k]["source"]) for k in DESIGN_CELLS)
     assert hashlib.sha256(design.encode()).hexdigest() == DESIGN_SHA256, "notebook 08's design cells changed"
+
+
+def resumed_runs(experiment: str) -> set[str]:
+    """The committed runs of an experiment that were resumed from a checkpoint, as folders under data/."""
+    return {str(path.parent.relative_to(ROOT)) for path in (ROOT / "data" / experiment).glob("*/seed_*/summary.json")
+            if json.loads(path.read_text()).get("resumed_at_episode")}
+
+
+def test_every_resumed_run_of_experiment_5_was_retrained_from_scratch_and_came_out_the_same():
+    """data/exp5/recheck_resumed.txt is `recheck`'s table for every run that resumed from a checkpoint."""
+    lines = (ROOT / "data" / "exp5" / "recheck_resumed.txt").read_text().splitlines()
+    same = {line.split()[0] for line in lines if line.startswith("data/") and line.split()[2:4] == ["same", "same"]}
+    resumed = resumed_runs("exp5")
+    assert len(resumed) == 12 and resumed <= same, sorted(resumed - same)
