@@ -37,10 +37,16 @@ class ExplorationStats:
         """Transitions ending at ``positions`` (T, A, 2) or (A, 2), with rewards (T, A) or (A,)."""
         positions = np.asarray(positions).reshape(-1, self.n_agents, 2)
         rewards = np.asarray(rewards).reshape(-1, self.n_agents)
+        # predator 0's reward counts every contact
+        self.count(source, len(positions), inside_arena(positions).sum(axis=0), rewards[:, 0].sum() / CATCH_REWARD)
+
+    def count(self, source: str, transitions: int, inside: np.ndarray, contacts: float) -> None:
+        """Add counts already made: ``transitions`` stored, of which ``inside`` (A,) had each agent inside the
+        arena, with ``contacts`` contacts (the seed-batched engine counts every seed's step at once)."""
         c = self.counts[source]
-        c[0] += len(positions)
-        c[1 : 1 + self.n_agents] += inside_arena(positions).sum(axis=0)
-        c[-1] += rewards[:, 0].sum() / CATCH_REWARD  # predator 0's reward counts every contact
+        c[0] += transitions
+        c[1 : 1 + self.n_agents] += inside
+        c[-1] += contacts
 
     @staticmethod
     def _rates(c: np.ndarray, names) -> dict:

@@ -12,7 +12,8 @@ and later notebooks need:
 * the critic's view (all agents' observations) and the unmasked global state;
 * exact, cheap snapshot and restore of the whole game state, on which
   Go-Explore's "return to a state" stands;
-* a PettingZoo ``ParallelEnv`` face, :func:`parallel_env`.
+* a PettingZoo ``ParallelEnv`` face, :func:`igx_lite.parallel.parallel_env` (a module of its own, so that
+  PettingZoo is imported only when asked for).
 
 The core, :class:`TagGame`, works on arrays: agents are rows, predators first
 (``adversary_0..``), then prey (``agent_0..``), as in mpe2; entities are the
@@ -26,6 +27,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from igx_lite.errors import ConfigError
 
 # ---------------------------------------------------------------------------
 # Constants of mpe2 simple_tag_v3 (mpe2 1.1.1: _mpe_utils/core.py and
@@ -50,10 +53,6 @@ _TRUE = np.ones(1, dtype=bool)  # the always-visible slot
 N_ACTIONS = 5
 # Discrete actions as unit directions: no-op, -x, +x, -y, +y (mpe2's order).
 MOVES = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], dtype=np.float64)
-
-
-class ConfigError(ValueError):
-    """A configuration value that is not allowed; the message names it."""
 
 
 def _check_int(name: str, value: Any, minimum: int) -> None:
@@ -383,13 +382,3 @@ def _observation_layout(P: int, A: int, L: int) -> tuple[np.ndarray, np.ndarray,
         source[i, : dims[i]] = [c[0] for c in cols]
         entity[i, : dims[i]] = [c[1] for c in cols]
     return source, entity, dims
-
-
-def parallel_env(**kwargs: Any):
-    """A PettingZoo ``ParallelEnv`` of the game (see :mod:`igx_lite.parallel`).
-
-    Keyword arguments are :class:`GameConfig` fields, e.g. ``view_radius=0.5``.
-    """
-    from igx_lite.parallel import parallel_env as make  # PettingZoo only when asked for
-
-    return make(**kwargs)

@@ -47,10 +47,18 @@ class FrozenPolicy:
     (either format), as a rule ``(B, D) observations -> (B,) actions``."""
 
     def __init__(self, path: str, agent: int) -> None:
+        import pickle
+
         import torch
 
-        state = torch.load(path, weights_only=True)
-        actors = state["actors"] if "actors" in state else state["learner"]["actors"]
+        from igx_lite.checkpoint import FileError
+
+        try:
+            state = torch.load(path, weights_only=True)
+            actors = state["actors"] if "actors" in state else state["learner"]["actors"]
+        except (OSError, RuntimeError, EOFError, IndexError, KeyError, TypeError, ValueError, pickle.UnpicklingError) as err:
+            raise FileError(f"prey_model {path}: not a model.pt or checkpoint.pt that igx_lite wrote "
+                            f"({type(err).__name__}: {str(err)[:200]})") from None
         n = len([k for k in actors if k.startswith("weights.")])
         self.layers = [(actors[f"weights.{k}"][agent].double().numpy(), actors[f"biases.{k}"][agent].double().numpy())
                        for k in range(n)]  # each (in, out), (out,) or (1, out)

@@ -25,7 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from igx_lite.env import N_ACTIONS, ConfigError, GameState, TagGame
+from igx_lite.env import N_ACTIONS, GameState, TagGame
+
+from igx_lite.errors import ConfigError
 from igx_lite.rollout import replay
 
 DRIVERS = ("round_robin", "prey", "random", "predators")

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from gymnasium.wrappers.utils import RunningMeanStd
 
-from igx_lite.env import ConfigError
+from igx_lite.errors import ConfigError, NonFiniteError
 from igx_lite.maddpg import StackedMLP, clip_grad_norm_per_agent
 
 TARGETS = ("observation", "encoding")
@@ -87,10 +87,6 @@ RANGES = {"eta": 1e3, "lr": 1.0, "grad_clip": 1e6}
 thousand times the prediction error (the kit's presets use 0.01 and 0.3; public ports 0.01 to 5); beyond
 that, and for a learning rate above 1, a value is a typo (``1e30``) that would stop a run only once its
 numbers were no longer finite."""
-
-
-class NonFiniteError(FloatingPointError):
-    """An intrinsic reward or loss that is NaN or infinite."""
 
 
 class ICM:

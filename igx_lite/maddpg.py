@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from igx_lite.env import ConfigError
+from igx_lite.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -132,12 +132,10 @@ class StackedMLP(nn.Module):
             x = torch.baddbmm(b, torch.relu_(x), w)  # in place: x is this network's own intermediate
         return x
 
-    def __getstate__(self):
-        # The numpy views share memory with this module's parameters only; a copy rebuilds its own.
-        state = self.__dict__.copy()
-        state.pop("_views", None)
-        return state
-
+    # -- a fast path for acting, not part of the method ----------------------------------------------------
+    # Acting runs the actors on one observation at a time, where torch's per-call overhead costs more than the
+    # arithmetic. These two methods compute ``forward`` in numpy instead, on views of the same parameters;
+    # tests/test_maddpg.py::test_stacked_mlp_is_one_independent_mlp_per_agent holds them equal to ``forward``.
     def numpy_forward(self, x: np.ndarray) -> np.ndarray:
         """The same function on one input row per network, in numpy: (n, fan_in) -> (n, out).
 
@@ -158,6 +156,12 @@ class StackedMLP(nn.Module):
         if not hasattr(self, "_views"):
             self._views = [(w.detach().numpy(), b.detach().numpy()[:, 0]) for w, b in self.layers]
         return self._views
+
+    def __getstate__(self):
+        # The numpy views share memory with this module's parameters only; a copy rebuilds its own.
+        state = self.__dict__.copy()
+        state.pop("_views", None)
+        return state
 
 
 def gumbel_noise(shape: torch.Size, generator: torch.Generator) -> torch.Tensor:
@@ -235,14 +239,17 @@ class MADDPG:
 
     # -- acting -------------------------------------------------------------
     @torch.no_grad()
-    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, logits: np.ndarray | None = None) -> np.ndarray:
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Joint action (n_agents,) for observations (n_agents, max_obs_dim).
 
         With ``rng``: a sample of each agent's softmax policy (Gumbel-max, the forward pass
         of the Gumbel-softmax), for exploration. Without: the greedy action, argmax of logits.
-        ``logits``: the actors' logits for ``obs``, where they were computed already (igx_lite.lab.batched).
         """
-        logits = self.actors.numpy_forward(obs) if logits is None else logits  # (A, n_actions)
+        return self.act_from_logits(self.actors.numpy_forward(obs), obs, rng)  # logits (A, n_actions)
+
+    def act_from_logits(self, logits: np.ndarray, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """:meth:`act`, given the actors' logits (A, n_actions) for ``obs`` (the seed-batched engine computes
+        every seed's at once)."""
         if rng is not None:
             logits = logits - np.log(rng.exponential(size=logits.shape))  # + Gumbel(0, 1) noise
         actions = logits.argmax(axis=1)

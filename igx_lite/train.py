@@ -18,7 +18,7 @@ test episode j with ``TEST_SEED + j`` (never seen in training or evaluation).
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Callable
@@ -31,13 +31,30 @@ from tqdm.auto import tqdm
 from igx_lite.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
-from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError, TagGame
+from igx_lite.env import CATCH_REWARD, N_ACTIONS, TagGame
+from igx_lite.errors import ConfigError
 from igx_lite.evader import FrozenPolicy, evader_actions
 from igx_lite.goexplore import GoExplore
-from igx_lite.icm import ICM, NonFiniteError
+from igx_lite.icm import ICM
+from igx_lite.errors import NonFiniteError
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
 from igx_lite.train_config import CURIOUS, EVAL_SEED, EXPLORING, TEST_ACTIONS, TEST_SEED, TrainConfig, input_path
+
+@dataclass
+class EpisodeRecord:
+    """What one training episode did, for what follows it (the archives, the exploration phase, the counts)."""
+
+    seed: int  # its reset seed
+    start: int  # the run's steps before it, exploration included
+    positions: np.ndarray  # (T + 1, E, 2) every entity's position at frames 0..T
+    actions: np.ndarray  # (T, A) the joint actions
+    rewards: np.ndarray  # (T, A) the step rewards
+    returns: list  # every agent's return so far at frames 0..T (only where the archives keep the frames)
+    snapshots: list  # the game at frames 0..T (likewise; frame 0 is replayed from the seed)
+    end: object  # the game where the episode ended (a GameState): a continuation's start
+    frames: list | None  # the game at frames 0..T-1, where an earlier phase may start (start="earlier")
+
 
 CHECKED_STATS = ("critic_loss", "actor_loss", "critic_grad_norm", "actor_grad_norm")
 """What every MADDPG update returns that must be finite: once one is not, the networks are lost."""
@@ -111,6 +128,11 @@ class Trainer:
             stats["extrinsic_magnitude"] = rewards.abs().mean(dim=0).numpy()  # for the ratio below
             rewards = rewards + intrinsic  # r_t = r^ir_t + r^er_t
         stats.update(self.learner.update(obs, actions, rewards, next_obs))
+        self.record_update(stats)
+
+    def record_update(self, stats: dict) -> None:
+        """One gradient step's statistics (losses, gradient norms, curiosity's rewards), checked and kept for
+        the next evaluation row; the seed-batched engine hands in each seed's from its stacked update."""
         self.check_finite(stats)
         self._losses.append(stats)
         self.updates += 1
@@ -144,7 +166,7 @@ class Trainer:
         seed = self.config.seed * 1_000_000 + self.episode
         obs = self.game.reset(seed=seed)
         total, done = np.zeros(self.game.n_agents), False
-        keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
+        keep = self.keeps_episode_cells
         start = self.env_steps + self.explore_steps  # every step so far, exploration included
         positions, returns, snapshots, actions, step_rewards = [self.game.pos.copy()], [total], [None], [], []
         frames = [self.game.snapshot()] if self.needs_frames else None  # where an "earlier" phase may start
@@ -164,50 +186,58 @@ class Trainer:
                 snapshots.append(self.game.snapshot())
             if frames is not None and not done:
                 frames.append(self.game.snapshot())
-        return self.end_episode(seed, start, total, positions, actions, step_rewards, returns, snapshots,
-                                end=self.game.snapshot(), frames=frames)
+        episode = EpisodeRecord(seed, start, np.array(positions), np.array(actions, dtype=np.int8),
+                                np.array(step_rewards), returns, snapshots, self.game.snapshot(), frames)
+        self.end_episode(episode)
+        return total
+
+    @property
+    def keeps_episode_cells(self) -> bool:
+        """Whether an episode's every frame goes into the archives (igx, ge from archive cells)."""
+        return (self.explorer is not None and self.explorer.keeps_archive
+                and self.config.goexplore.archive_from_episodes)
 
     @property
     def needs_frames(self) -> bool:
         """Whether an episode keeps its states before its end: the starts of phases with ``start="earlier"``."""
         return self.explorer is not None and self.config.goexplore.start == "earlier"
 
-    def end_episode(self, seed, start, total, positions, actions, step_rewards, returns, snapshots, end=None,
-                    frames=None):
-        """What follows an episode's steps: coverage and the archives, then the exploration phase (``end``: the
-        state the episode ended in, where a continuation starts; ``frames``: its states before the end, where an
-        earlier start is drawn from), then its counts. Returns the episode's return."""
-        positions, actions = self.archive_episode(seed, positions, actions, returns, snapshots)
+    def end_episode(self, episode: EpisodeRecord) -> None:
+        """What follows an episode's steps: coverage and the archives, then the exploration phase, then its
+        counts."""
+        self.archive_episode(episode)
         phase = None
         if self.explorer is not None:
             # Exploration steps fill the buffer but trigger no learning (interpretation 03.3).
-            # A continuation starts where the episode ended (`end`); a phase of the archive, at a cell of it.
+            # A continuation starts where the episode ended; a phase of the archive, at a cell of it.
             phase = self.explorer.explore(self.buffer, self.episode, self.learner,
-                                          end=None if self.explorer.keeps_archive else end, frames=frames)
-        self.count_phase(seed, start, positions, actions, step_rewards, phase)
-        return total
+                                          end=None if self.explorer.keeps_archive else episode.end, frames=episode.frames)
+        self.count_phase(episode, phase)
 
-    def archive_episode(self, seed, positions, actions, returns, snapshots):
-        """The episode's cells: into the coverage, and (igx, ge) into the archives; its positions and actions
-        as arrays."""
-        keep = self.explorer is not None and self.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
-        positions, actions = np.array(positions), np.array(actions, dtype=np.int8)
-        self.coverage.add_episode(positions, self.episode)
+    def archive_episode(self, episode: EpisodeRecord) -> None:
+        """The episode's cells: into the coverage, and (igx, ge) into the archives."""
+        self.coverage.add_episode(episode.positions, self.episode)
         if self.explorer is not None and self.explorer.keeps_archive:  # the reset state, where its archive starts
-            self.explorer.add_start(seed, positions[0], self.episode)
-        if keep:  # and every later frame of the episode
-            self.explorer.add_trajectory(seed, actions, positions, np.array(returns), snapshots, self.episode)
-        return positions, actions
+            self.explorer.add_start(episode.seed, episode.positions[0], self.episode)
+        if self.keeps_episode_cells:  # and every later frame of the episode
+            self.explorer.add_trajectory(episode.seed, episode.actions, episode.positions, np.array(episode.returns),
+                                         episode.snapshots, self.episode)
 
-    def count_phase(self, seed, start, positions, actions, step_rewards, phase) -> None:
+    def count_phase(self, episode: EpisodeRecord, phase: dict | None) -> None:
         """The phase's steps into the counters and exploration statistics; the episode, for views."""
         if phase is not None:
             self.explore_steps += phase["steps"]
             if phase["steps"]:
                 self.exploration.add("explore", phase["positions"][1:, : self.game.n_agents], phase["rewards"])
         # What the episode did, for views such as igx_lite.viz.training_recording (not checkpointed).
-        self.last_episode = {"seed": seed, "global_step": start, "actions": actions, "positions": positions,
-                             "rewards": np.array(step_rewards), "phase": phase}
+        self.last_episode = {"seed": episode.seed, "global_step": episode.start, "actions": episode.actions,
+                             "positions": episode.positions, "rewards": episode.rewards, "phase": phase}
+
+    def finish_episode(self, total: np.ndarray) -> None:
+        """A training episode is over, with each agent's return ``total`` (A,): kept for the next evaluation
+        row, and the episode counted."""
+        self._returns.append(total)
+        self.episode += 1
 
     def play_greedy(self, seeds, game: TagGame | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
         """(len(seeds), A) episode returns of the policies (no learning): greedy, or sampled with ``rng``;
@@ -222,11 +252,14 @@ class Trainer:
         return np.array(returns)
 
     # -- bookkeeping ------------------------------------------------------------
-    def evaluation_row(self, evals: np.ndarray | None = None) -> dict:
-        """The metrics row of an evaluation; ``evals``: its (eval_episodes, A) returns, when played elsewhere."""
+    def evaluation_row(self) -> dict:
+        """The metrics row of an evaluation: greedy episodes on the evaluation seeds, then :meth:`record_evaluation`."""
+        return self.record_evaluation(self.play_greedy(range(EVAL_SEED, EVAL_SEED + self.config.eval_episodes)))
+
+    def record_evaluation(self, evals: np.ndarray) -> dict:
+        """The metrics row of an evaluation whose episodes returned ``evals`` (eval_episodes, A), with everything
+        counted since the last row (which it then resets); the seed-batched engine plays every seed's at once."""
         names, P = self.game.agent_names, self.game.n_predators
-        if evals is None:
-            evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + self.config.eval_episodes))
         train = np.mean(self._returns, axis=0)
         row = {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates}
         row.update({f"eval_return_{n}": float(v) for n, v in zip(names, evals.mean(axis=0))})
@@ -326,8 +359,7 @@ class Trainer:
         with bar:
             while self.episode < cfg.episodes:
                 start = time.perf_counter()
-                self._returns.append(self.run_episode())
-                self.episode += 1
+                self.finish_episode(self.run_episode())
                 if on_episode is not None:
                     on_episode(self)
                 if self.episode % cfg.eval_every == 0 or self.episode == cfg.episodes:
@@ -353,21 +385,30 @@ class Trainer:
             "steps/s": f"{steps_per_s:,.0f}",
         }
 
-    def test(self, view_radius: float | str | None = "config", actions: str = "config",
-             returns: np.ndarray | None = None) -> dict:
-        """Episodes on held-out seeds: mean return per agent and per role. The setting defaults to the
-        config's (``test_view_radius``: "train", a number or None; ``test_actions``: "greedy" or "sampled").
-        ``returns``: the episodes' (test_episodes, A) returns, when played elsewhere."""
+    def test(self, view_radius: float | str | None = "config", actions: str = "config") -> dict:
+        """Episodes on held-out seeds: mean return per agent and per role (:meth:`test_result`). The setting
+        defaults to the config's (``test_view_radius``: "train", a number or None; ``test_actions``: "greedy" or
+        "sampled")."""
+        view_radius, actions = self.test_setting(view_radius, actions)
+        game = (self.eval_game if view_radius == "train"
+                else TagGame(replace(self.config.game, view_radius=view_radius)))
+        rng = np.random.default_rng([self.config.seed, 4]) if actions == "sampled" else None
+        returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes), game, rng)
+        return self.test_result(returns, view_radius, actions)
+
+    def test_setting(self, view_radius: float | str | None = "config", actions: str = "config") -> tuple:
+        """The test's view radius and actions, the config's where asked for ("config")."""
         view_radius = self.config.test_view_radius if view_radius == "config" else view_radius
         actions = self.config.test_actions if actions == "config" else actions
         if actions not in TEST_ACTIONS:
             raise ConfigError(f"actions = {actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
+        return view_radius, actions
+
+    def test_result(self, returns: np.ndarray, view_radius: float | str | None = "config", actions: str = "config") -> dict:
+        """What a test reports, from its episodes' returns (test_episodes, A), played here or by the
+        seed-batched engine."""
+        view_radius, actions = self.test_setting(view_radius, actions)
         names, P = self.game.agent_names, self.game.n_predators
-        if returns is None:
-            game = (self.eval_game if view_radius == "train"
-                    else TagGame(replace(self.config.game, view_radius=view_radius)))
-            rng = np.random.default_rng([self.config.seed, 4]) if actions == "sampled" else None
-            returns = self.play_greedy(range(TEST_SEED, TEST_SEED + self.config.test_episodes), game, rng)
         means = returns.mean(axis=0)
         return {
             "episodes": self.config.test_episodes,

@@ -12,7 +12,9 @@ import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from igx_lite.env import ConfigError, GameConfig
+from igx_lite.env import GameConfig
+
+from igx_lite.errors import ConfigError
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
 from igx_lite.maddpg import MADDPGConfig

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from igx_lite.checkpoint import FORMAT, VERSION, WriteError
-from igx_lite.icm import NonFiniteError
+from igx_lite.errors import NonFiniteError
 from igx_lite.lab.cli import build_parser, main
 from igx_lite.lab.files import folder_lock
 from igx_lite.lab.run_folder import train_run
@@ -372,3 +372,57 @@ def test_a_full_disk_stops_a_recording_and_a_json_write_with_one_error_each(tmp_
     assert lines[0] == f"writing {disk / 'e.rrd'} failed (No space left on device); the previous file is kept", lines
     assert lines[1] == f"writing {disk / 'r.json'} failed (No space left on device); the previous file is kept", lines
     assert lines[2] == "kept e.rrd r.json", lines
+
+
+def test_an_empty_out_is_refused_before_anything_is_written(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, err = run_main(["train", "--method", "maddpg", "--out", "", *SMALL_ARGS], capsys)
+    assert_one_message(code, err, names=("--out is empty",))
+    assert not list(tmp_path.iterdir())
+    code, err = run_main(["student", "--out", " "], capsys)
+    assert_one_message(code, err, names=("--out is empty",))
+
+
+def test_a_prey_model_that_is_not_a_model_is_named_and_no_run_folder_is_left(tmp_path, capsys):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a model\n")
+    code, err = run_main(["train", "--method", "maddpg", "--prey", "frozen", "--prey-model", str(text),
+                          "--out", str(tmp_path / "run"), *SMALL_ARGS], capsys)
+    assert_one_message(code, err, names=("prey_model", "notes.txt", "not a model.pt"))
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_student_edition_never_overwrites_tracked_notebooks_or_notebooks_it_did_not_write(tmp_path, capsys):
+    from igx_lite.lab.files import repository_root
+
+    before = {p: p.read_bytes() for p in (repository_root() / "notebooks").glob("*.ipynb")}
+    code, err = run_main(["student", "--out", str(repository_root() / "notebooks")], capsys)
+    assert_one_message(code, err, names=("git tracks files there",))
+    assert {p: p.read_bytes() for p in before} == before
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "homework.ipynb").write_text("{}")
+    code, err = run_main(["student", "--out", str(mine)], capsys)
+    assert_one_message(code, err, names=("did not write",))
+    assert (mine / "homework.ipynb").read_text() == "{}"
+
+
+def test_ctrl_c_during_training_says_in_one_line_how_to_go_on_and_the_run_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    args = ["--episodes", "400", *SMALL_ARGS[2:]]
+    process = subprocess.Popen([sys.executable, "-m", "igx_lite", "train", "--method", "maddpg", "--out", str(out), *args],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].endswith("with --resume to go on exactly from the "
+                                                                             "latest checkpoint"), err
+    assert (out / "checkpoint.pt").exists()

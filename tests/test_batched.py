@@ -5,7 +5,9 @@ import pytest
 import torch
 from conftest import small_run
 
-from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.env import GameConfig, TagGame
+
+from igx_lite.errors import ConfigError
 from igx_lite.experiments.paper import LIVE_GOEXPLORE, LIVE_ICM
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.env import GameConfig, TagGame
+
+from igx_lite.errors import ConfigError
 from igx_lite.rollout import play_episode, random_policy
 
 

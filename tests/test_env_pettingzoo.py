@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from igx_lite.env import ConfigError, TagGame, parallel_env
+from igx_lite.env import TagGame
+from igx_lite.parallel import parallel_env
+
+from igx_lite.errors import ConfigError
 
 
 def test_parallel_env_passes_pettingzoos_parallel_api_test():

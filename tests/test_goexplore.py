@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.env import GameConfig, TagGame
+
+from igx_lite.errors import ConfigError
 from igx_lite.goexplore import Archive, GoExplore, GoExploreConfig, cells_of
 from igx_lite.lab.run_folder import train_run
 from igx_lite.replay import ReplayBuffer

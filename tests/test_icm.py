@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from igx_lite.env import N_ACTIONS, ConfigError, GameConfig, TagGame
-from igx_lite.icm import ICM, ICMConfig, NonFiniteError
+from igx_lite.env import N_ACTIONS, GameConfig, TagGame
+
+from igx_lite.errors import ConfigError
+from igx_lite.icm import ICM, ICMConfig
+from igx_lite.errors import NonFiniteError
 from igx_lite.lab.run_folder import train_run
 from igx_lite.rollout import random_policy
 from conftest import assert_a_killed_run_resumes_exactly, small_run

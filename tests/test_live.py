@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from igx_lite.diagnostics import ExplorationStats, intrinsic_ratio
-from igx_lite.env import ConfigError, GameConfig, TagGame
+from igx_lite.env import GameConfig, TagGame
+from igx_lite.errors import ConfigError
 from igx_lite.experiments.paper import LIVE_GOEXPLORE, LIVE_ICM, group_config, group_regime
 from igx_lite.goexplore import GoExplore, GoExploreConfig, inside_arena
 from igx_lite.icm import ICM, ICMConfig

@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch import nn
 
-from igx_lite.env import ConfigError
+from igx_lite.errors import ConfigError
 from igx_lite.maddpg import (MADDPG, MADDPGConfig, StackedMLP, clip_grad_norm_per_agent, gumbel_max_onehot,
                              gumbel_softmax, soft_update)
 

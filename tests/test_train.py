@@ -11,7 +11,7 @@ import pytest
 from conftest import small_run
 
 from igx_lite.checkpoint import CheckpointError
-from igx_lite.env import ConfigError
+from igx_lite.errors import ConfigError
 from igx_lite.lab.run_folder import RunFolderError, train_run
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.replay import ReplayBuffer

@@ -21,7 +21,9 @@ from tqdm.auto import tqdm
 
 from dataclasses import dataclass, replace
 
-from igx_lite.env import ConfigError, GameConfig
+from igx_lite.env import GameConfig
+
+from igx_lite.errors import ConfigError
 from igx_lite.evaluate import role_returns
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig

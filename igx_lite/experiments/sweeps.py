@@ -23,7 +23,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from igx_lite.checkpoint import atomic_write_bytes
-from igx_lite.env import ConfigError
+from igx_lite.errors import ConfigError
 from igx_lite.experiments.paper import EXPERIMENTS, group_config, group_regime, groups_of
 from igx_lite.experiments.tables import TABLE_KEYS, experiment_text, format_table, group_results
 from igx_lite.lab.files import (atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries,

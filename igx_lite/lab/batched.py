@@ -30,12 +30,14 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from igx_lite.env import CATCH_REWARD, N_ACTIONS, ConfigError
+from igx_lite.env import CATCH_REWARD
+
+from igx_lite.errors import ConfigError
 from igx_lite.evader import FrozenPolicy, evader_actions
 from igx_lite.goexplore import GoExplore, inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
-from igx_lite.train import Trainer
+from igx_lite.train import EpisodeRecord, Trainer
 from igx_lite.train_config import EVAL_SEED, TEST_SEED, TrainConfig
 
 
@@ -195,9 +197,7 @@ class BatchTrainer:
             stats = self.learner.update(obs, actions, rewards, next_obs)
             for s, (t, e) in enumerate(zip(trainers, extra)):
                 e.update({k: v[s] for k, v in stats.items()})
-                t.check_finite(e)
-                t._losses.append(e)
-                t.updates += 1
+                t.record_update(e)
         if env_steps % cfg.target_update_every == 0:
             self.learner.update_targets()
 
@@ -209,7 +209,7 @@ class BatchTrainer:
         seeds = [t.config.seed * 1_000_000 + t.episode for t in trainers]
         obs = game.reset(seeds)
         total, done = np.zeros((self.n_seeds, A)), False
-        keep = first.explorer is not None and first.explorer.keeps_archive and self.config.goexplore.archive_from_episodes
+        keep = first.keeps_episode_cells
         starts = [t.env_steps + t.explore_steps for t in trainers]
         positions, returns, snapshots, actions, step_rewards = [game.pos.copy()], [total], [[None] * self.n_seeds], [], []
         rngs = [t.act_rng for t in trainers]
@@ -221,10 +221,7 @@ class BatchTrainer:
             inside, contacts = inside_arena(game.pos[:, :A]).astype(np.int64), rewards[:, 0] / CATCH_REWARD
             for s, t in enumerate(trainers):
                 t.buffer.add(obs[s], a[s], rewards[s], next_obs[s])
-                counts = t.exploration.counts["episode"]
-                counts[0] += 1
-                counts[1:1 + A] += inside[s]
-                counts[-1] += contacts[s]
+                t.exploration.count("episode", 1, inside[s], contacts[s])
                 t.env_steps += 1
             self.learn_if_due()
             obs, total = next_obs, total + rewards
@@ -238,12 +235,16 @@ class BatchTrainer:
                 for s, f in enumerate(frames):
                     f.append(game.snapshot(s))
         # Trainer.end_episode for every seed: its archive first, then every seed's phase in lockstep, then the counts.
-        records = [t.archive_episode(seeds[s], [p[s] for p in positions], [x[s] for x in actions],
-                                     [r[s] for r in returns], [x[s] for x in snapshots]) for s, t in enumerate(trainers)]
-        phases = (self.explore_phases([game.snapshot(s) for s in range(self.n_seeds)], frames)
-                  if first.explorer is not None else [None] * self.n_seeds)
-        for s, (t, (pos, act)) in enumerate(zip(trainers, records)):
-            t.count_phase(seeds[s], starts[s], pos, act, [r[s] for r in step_rewards], phases[s])
+        positions, actions, step_rewards = np.stack(positions, 1), np.stack(actions, 1).astype(np.int8), np.stack(step_rewards, 1)
+        episodes = [EpisodeRecord(seeds[s], starts[s], positions[s], actions[s], step_rewards[s], [r[s] for r in returns],
+                                  [x[s] for x in snapshots], game.snapshot(s), frames[s] if frames is not None else None)
+                    for s in range(self.n_seeds)]
+        for t, episode in zip(trainers, episodes):
+            t.archive_episode(episode)
+        phases = (self.explore_phases([e.end for e in episodes], frames) if first.explorer is not None
+                  else [None] * self.n_seeds)
+        for t, episode, phase in zip(trainers, episodes, phases):
+            t.count_phase(episode, phase)
         return total
 
     def explore_phases(self, ends: list, frames: list | None = None) -> list[dict]:
@@ -315,13 +316,12 @@ class BatchTrainer:
                 start = time.perf_counter()
                 returns = self.run_episode()
                 for t, r in zip(self.trainers, returns):
-                    t._returns.append(r)
-                    t.episode += 1
+                    t.finish_episode(r)
                 episode = self.episode
                 if episode % cfg.eval_every == 0 or episode == cfg.episodes:
                     evals = self.play_greedy(range(EVAL_SEED, EVAL_SEED + cfg.eval_episodes))
                     for t, e in zip(self.trainers, evals):
-                        t.metrics.append(t.evaluation_row(e))
+                        t.metrics.append(t.record_evaluation(e))
                 seconds = (time.perf_counter() - start) / S
                 for t in self.trainers:
                     t.train_seconds += seconds
@@ -342,7 +342,7 @@ class BatchTrainer:
 
         game = cfg.game if cfg.test_view_radius == "train" else replace(cfg.game, view_radius=cfg.test_view_radius)
         returns = self.play_greedy(range(TEST_SEED, TEST_SEED + cfg.test_episodes), game)
-        return [t.test(returns=r) for t, r in zip(self.trainers, returns)]
+        return [t.test_result(r) for t, r in zip(self.trainers, returns)]
 
 
 class _WithLogits:
@@ -352,7 +352,7 @@ class _WithLogits:
         self.learner, self.logits = learner, logits
 
     def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        return self.learner.act(obs, rng, logits=self.logits)
+        return self.learner.act_from_logits(self.logits, obs, rng)
 
 
 def numpy_forward_games(stack, obs: np.ndarray) -> np.ndarray:

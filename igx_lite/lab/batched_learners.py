@@ -29,7 +29,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from igx_lite.icm import ICM, NonFiniteError
+from igx_lite.icm import ICM
+
+from igx_lite.errors import NonFiniteError
 from igx_lite.maddpg import MADDPG, StackedMLP, clip_grad_norm_per_agent, soft_update
 
 

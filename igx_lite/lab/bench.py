@@ -24,7 +24,7 @@ class EnvBenchResult:
     steps: int
     repeats: int
     kit_core: float  # steps per second, array API (TagGame.step)
-    kit_parallel: float  # steps per second, PettingZoo dict API (igx_lite.env.parallel_env)
+    kit_parallel: float  # steps per second, PettingZoo dict API (igx_lite.parallel.parallel_env)
     mpe2_parallel: float  # steps per second, mpe2's simple_tag_v3.parallel_env
 
     @property
@@ -120,8 +120,7 @@ def bench_train(preset: str = "default", episodes: int = 500, seed: int = 0, thr
     for _ in range(episodes):
         learning = len(trainer.buffer) >= config.maddpg.warmup
         start, steps = time.perf_counter(), trainer.env_steps
-        trainer._returns.append(trainer.run_episode())
-        trainer.episode += 1
+        trainer.finish_episode(trainer.run_episode())
         if learning:
             steady += time.perf_counter() - start
             steady_steps += trainer.env_steps - steps

@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 
 from igx_lite.checkpoint import FileError, WriteError
-from igx_lite.env import ConfigError, GameConfig
+from igx_lite.env import GameConfig
+from igx_lite.errors import ConfigError
 from igx_lite.experiments.paper import EXPERIMENTS, REGIMES, regime_configs
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
@@ -38,7 +39,16 @@ def build_parser() -> argparse.ArgumentParser:
         description="igx_lite: MADDPG, ICM and I-Go-Explore on partially observable predator-prey.",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_bench_command(commands)
+    add_train_command(commands)
+    add_reproduce_command(commands)
+    add_recheck_command(commands)
+    add_student_command(commands)
+    return parser
 
+
+def add_bench_command(commands) -> None:
+    """``bench``: the kit's speed against its peers."""
     bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
     bench.add_argument("what", choices=["env", "train", "learn", "floor", "sweep"],
                        help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
@@ -70,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
                        help="seed of the random actions and resets (default 0)")
 
+
+def add_train_command(commands) -> None:
+    """``train``: one run, every hyperparameter an option."""
     train = commands.add_parser(
         "train",
         help="train one run (MADDPG, MADDPG + ICM, I-Go-Explore) and write metrics, policies and summary into --out",
@@ -102,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_config_options(train, ICMConfig, "the curiosity module (methods icm, igx)", rename={"hidden": "icm_hidden", "lr": "icm_lr", "grad_clip": "icm_grad_clip"})
     add_config_options(train, GoExploreConfig, "the exploration phase (method igx)")
 
+
+def add_reproduce_command(commands) -> None:
+    """``reproduce``: an experiment's sweep, then its tables, figures and recordings."""
     repro = commands.add_parser(
         "reproduce",
         help="run the paper's experiments (several seeds, both cores) and write results under data/",
@@ -128,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     repro.add_argument("--out", default=None, help="results folder (default: data, or runs/smoke with --smoke)")
     repro.add_argument("--episodes", type=baseline_episodes_arg(), default=1000, help="baseline: random episodes per setting")
 
+
+def add_recheck_command(commands) -> None:
+    """``recheck``: retrain finished runs and compare."""
     recheck = commands.add_parser(
         "recheck",
         help="retrain finished runs from their summaries and compare with what their folders hold",
@@ -141,22 +160,46 @@ def build_parser() -> argparse.ArgumentParser:
     add_batch_option(recheck)
     add_executor_options(recheck)
 
+
+def add_student_command(commands) -> None:
+    """``student``: the student edition of the notebooks."""
     student = commands.add_parser(
         "student", help="write the student edition of the notebooks (nbgrader): exercises unsolved, checks locked",
         description="The committed notebooks are the instructor edition: their exercise cells hold the solutions. "
         "nbgrader's generate_assignment writes the student edition from them: each solution replaced by "
         "`raise NotImplementedError`, the check cells read-only, every output cleared.")
     student.add_argument("--out", default="student", help="folder for the student notebooks (default: student, git-ignored)")
-    return parser
+
+
+STUDENT_MARK = ".igx_student"
+"""The file ``student`` leaves in its folder: a folder holding notebooks but not this one is not its to overwrite."""
+
+
+def refuse_to_overwrite(folder: str) -> Path:
+    """``folder`` resolved, where writing notebooks cannot destroy work: never a folder git tracks files in (the
+    instructor edition in ``notebooks/``), nor one holding notebooks that ``student`` did not write."""
+    import subprocess
+
+    if not folder.strip():
+        raise FileError("--out is empty (an unset shell variable?): name the folder to write")
+    out = Path(folder).resolve()
+    if not out.parent.is_dir():
+        raise FileError(f"--out {folder}: its parent folder does not exist")
+    tracked = subprocess.run(["git", "ls-files", "--", str(out)], cwd=out.parent, capture_output=True, text=True)
+    if tracked.returncode == 0 and tracked.stdout.strip():
+        raise FileError(f"--out {folder}: git tracks files there ({tracked.stdout.split()[0]}, ...); writing the "
+                        "student edition would overwrite them: choose a new folder, such as student/")
+    if out.is_dir() and any(out.glob("*.ipynb")) and not (out / STUDENT_MARK).exists():
+        raise FileError(f"--out {folder} holds notebooks that `student` did not write: choose a new folder, or empty it")
+    return out
 
 
 def student_command(args: argparse.Namespace) -> int:
     from igx_lite.course.editions import exercise_notebooks, write_student
 
-    out = Path(args.out).resolve()
-    if not out.parent.is_dir():
-        raise FileError(f"--out {args.out}: its parent folder does not exist")
+    out = refuse_to_overwrite(args.out)
     written = write_student(out)
+    (out / STUDENT_MARK).write_text("written by python -m igx_lite student; it may overwrite this folder\n")
     exercises = {p.name for p in exercise_notebooks()}
     print(f"student edition: {len(written)} notebooks in {out} "
           f"(with exercises: {', '.join(sorted(exercises))}); open them with: .venv/bin/jupyter lab {out}")
@@ -197,6 +240,8 @@ def train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         prey_model=args.prey_model,
         **{k: getattr(args, k) for k in ("eval_every", "eval_episodes", "test_episodes", "checkpoint_every", "threads")},
     )
+    if not args.out.strip():
+        raise FileError("--out is empty (an unset shell variable?): name the run folder to write")
     summary = train_run(config, args.out, resume=args.resume, progress=not args.quiet, command=sys.argv)
     test = summary["test"]
     print(
@@ -320,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     """The command line; every error the kit foresees is one line on stderr: exit 2 for a bad option
     or file, 1 for a run that failed (a write, non-finite numbers, memory)."""
     from igx_lite.checkpoint import CheckpointError
-    from igx_lite.icm import NonFiniteError
+    from igx_lite.errors import NonFiniteError
     from igx_lite.lab.cluster import ClusterError
 
     parser = build_parser()
@@ -331,6 +376,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(1, f"{parser.prog}: error: {err}\n")
     except (ConfigError, FileError, CheckpointError, ClusterError) as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
+    except KeyboardInterrupt:
+        resume = ("run the same command with --resume to go on exactly from the latest checkpoint" if args.command == "train"
+                  else "run the same command again: finished runs are kept and unfinished ones resume from their "
+                  "latest checkpoints" if args.command in ("reproduce", "bench") else "nothing was lost")
+        parser.exit(130, f"{parser.prog}: interrupted; {resume}\n")
     except MemoryError:
         parser.exit(1, f"{parser.prog}: error: out of memory; lower the options that size the run "
                        "(buffer_size, batch_size, hidden, episodes, steps)\n")

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import os
 
-from igx_lite.env import N_ACTIONS, ConfigError
+from igx_lite.env import N_ACTIONS
+
+from igx_lite.errors import ConfigError
 
 FLOAT32, FLOAT64, INT64 = 4, 8, 8
 """Bytes per element."""

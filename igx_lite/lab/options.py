@@ -13,7 +13,9 @@ import os
 import textwrap
 import typing
 
-from igx_lite.env import ConfigError, GameConfig
+from igx_lite.env import GameConfig
+
+from igx_lite.errors import ConfigError
 from igx_lite.lab.memory import MEMORY_SHARE, THREADS_PER_CORE, total_memory
 
 INT64_MAX = 2**63 - 1

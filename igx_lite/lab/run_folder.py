@@ -115,6 +115,11 @@ def check_run_folder(config: TrainConfig, out: Path, resume: bool) -> None:
     """Everything about ``out`` (and the machine) that would stop the run, checked before any work."""
     check_fits(config)
     check_output_folder(out)
+    if config.prey == "frozen":  # a file that is not a model is named now, before the run's folder exists
+        from igx_lite.evader import FrozenPolicy
+        from igx_lite.train_config import input_path
+
+        FrozenPolicy(str(input_path(config.prey_model)), config.game.n_predators)
     if out.exists() and not out.is_dir():
         raise RunFolderError(f"--out {out} is a file; expected a folder")
     checkpoint = out / CHECKPOINT
