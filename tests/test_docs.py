@@ -81,3 +81,37 @@ def test_no_notebook_writes_under_the_repository_but_through_runs_folder():
     for where, text in texts():
         if where.endswith(".ipynb") or ".ipynb cell" in where:
             assert 'ROOT / "runs"' not in text, where
+
+
+def test_two_users_of_one_shared_checkout_write_their_runs_into_folders_of_their_own(tmp_path):
+    """A checkout owned by someone else (a class's copy on a hub): each user's notebook runs go to a folder in
+    that user's own home, never into the checkout, and neither sees the other's (two processes, two homes)."""
+    import os
+    import sys
+
+    course = tmp_path / "course"
+    (course / "data").mkdir(parents=True)
+    (course / "igx_lite").symlink_to(ROOT / "igx_lite")  # the kit's code, as a checkout holds it
+    (course / "pyproject.toml").write_text("[project]\nname = 'igx_lite'\n")
+    owner = os.getuid() + 1  # someone else (as root, chown works; otherwise the checkout is made read-only)
+    try:
+        os.chown(course, owner, -1)
+    except PermissionError:
+        course.chmod(0o555)
+    script = ("from igx_lite.lab.files import runs_folder\n"
+              "folder = runs_folder(); folder.mkdir(parents=True, exist_ok=True)\n"
+              "(folder / 'mine.txt').write_text('mine')\n"
+              "print(folder, sorted(p.name for p in folder.iterdir()))\n")
+    seen = []
+    for user in ("ada", "bo"):
+        home = tmp_path / user
+        home.mkdir()
+        env = {k: v for k, v in os.environ.items() if k not in ("IGX_RUNS", "XDG_DATA_HOME", "IGX_ROOT")}
+        done = subprocess.run([sys.executable, "-c", script], cwd=course, capture_output=True, text=True,
+                              env={**env, "HOME": str(home)})
+        assert done.returncode == 0, done.stderr
+        folder, listed = done.stdout.split(" ", 1)
+        assert Path(folder).is_relative_to(home) and listed.strip() == "['mine.txt']", done.stdout
+        seen.append(folder)
+    assert seen[0] != seen[1] and sorted(p.name for p in course.iterdir()) == ["data", "igx_lite", "pyproject.toml"]
+    course.chmod(0o755)

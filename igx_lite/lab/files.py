@@ -93,19 +93,34 @@ ROOT_VARIABLE = "IGX_ROOT"
 
 
 def runs_folder() -> Path:
-    """Where the notebooks write their own runs and recordings: ``$IGX_RUNS`` if set, else the repository's
-    ``runs/``, which git ignores. A folder inside the repository but outside ``runs/`` (``data/``, the
-    notebooks) is refused: a notebook run never writes into tracked paths."""
+    """Where the notebooks write their own runs and recordings: ``$IGX_RUNS`` if set; else, in a checkout of
+    one's own, the repository's ``runs/``, which git ignores; else (a checkout shared by a class, owned by
+    someone else or not writable) a folder of this user's own, :func:`user_runs_folder`, so that no two users
+    write into one folder. A folder inside the repository but outside ``runs/`` (``data/``, the notebooks) is
+    refused: a notebook run never writes into tracked paths."""
     named = os.environ.get(RUNS_VARIABLE)
     default = repository_root() / "runs"
     if not named:
-        return default
+        return default if own_checkout(repository_root()) else user_runs_folder()
     folder = Path(named).expanduser().resolve()
     root = repository_root().resolve()
     if folder.is_relative_to(root) and not folder.is_relative_to(default.resolve()):
         raise FileError(f"{RUNS_VARIABLE}={named!r} lies inside the repository's tracked files ({root}): choose a "
                         f"folder outside it, or under {default}")
     return folder
+
+
+def own_checkout(root: Path) -> bool:
+    """Whether this user owns the checkout at ``root`` and may write into it (else it is shared, as on a hub)."""
+    return root.stat().st_uid == os.getuid() and os.access(root, os.W_OK)
+
+
+def user_runs_folder() -> Path:
+    """This user's own folder for the notebooks' runs, where the platform keeps a program's data (platformdirs:
+    ``~/.local/share/igx_lite/runs`` on Linux)."""
+    import platformdirs
+
+    return platformdirs.user_data_path("igx_lite") / "runs"
 
 
 def shown(path: str | Path) -> Path:
