@@ -1,13 +1,17 @@
 """The exercise checks of notebooks 01-03 and 07: each accepts the instructor edition's solution (run from the
 notebooks' solution cells) and names typical mistakes."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
 from torch import nn
 
 from igx_lite.course import editions, exercises, reading
-from igx_lite.maddpg import gumbel_max_onehot, gumbel_noise, gumbel_softmax
+from igx_lite.goexplore import Archive, GoExplore
+from igx_lite.icm import ICM
+from igx_lite.maddpg import MADDPG, gumbel_max_onehot, gumbel_noise, gumbel_softmax
 
 solutions = editions.instructor_solutions()  # the solution cells of the committed notebooks
 
@@ -262,6 +266,35 @@ def test_a_default_written_in_as_a_number_fails_on_the_second_configuration():
 ])
 def test_the_librarys_own_answer_refuses_to_run_inside_its_check(check, shortcut, method):
     fails(check, shortcut, f"it calls {method}, the library's own answer", "write the computation yourself")
+
+
+@pytest.mark.parametrize("check, shortcut, method", [
+    (exercises.check_critic_target, lambda learner, r, n: MADDPG.critic_targets(learner, r, n), "MADDPG.critic_targets"),
+    (exercises.check_critic_loss, lambda learner, o, a, y: MADDPG.critic_loss(learner, o, a, y), "MADDPG.critic_loss"),
+    (exercises.check_actor_loss, lambda learner, o, a: MADDPG.actor_loss(learner, o, a), "MADDPG.actor_loss"),
+    (exercises.check_intrinsic_reward, lambda icm, o, a, n: ICM.intrinsic_reward(icm, o, a, n), "ICM.intrinsic_reward"),
+    (exercises.check_selection_weights, lambda archive, power: Archive.weights(archive, power), "Archive.weights"),
+    (exercises.check_explore_phase, lambda explorer, buffer, episode: GoExplore.explore(explorer, buffer, episode),
+     "GoExplore.explore"),
+    (exercises.check_critic_target, lambda learner, r, n: MADDPG.critic_targets(copy.deepcopy(learner), r, n),
+     "MADDPG.critic_targets"),
+])
+def test_the_librarys_own_answer_refuses_through_the_class_too_and_is_itself_again_after_the_check(check, shortcut,
+                                                                                                 method):
+    before = {cls: dict(vars(cls)) for cls in (MADDPG, ICM, Archive, GoExplore)}
+    fails(check, shortcut, f"it calls {method}, the library's own answer", "write the computation yourself")
+    assert {cls: dict(vars(cls)) for cls in before} == before, "a check must leave the library's classes as they were"
+
+
+def test_an_archive_entry_without_its_snapshot_is_named_not_a_crash():
+    def no_snapshots(explorer, buffer, episode):
+        info = solutions.explore_phase(explorer, buffer, episode)
+        for archive in explorer.archives:
+            for entry in archive.entries.values():
+                entry.snapshot = None
+        return info
+
+    fails(exercises.check_explore_phase, no_snapshots, "stores NoneType as its snapshot")
 
 
 def test_selection_weights_as_numpy_arrays_are_checked_not_a_crash():

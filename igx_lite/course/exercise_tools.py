@@ -8,6 +8,8 @@ cause when it matches a typical mistake), or where a loss's gradient goes.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import torch
 from torch import nn
@@ -114,9 +116,12 @@ NOT_WRITTEN = object()
 
 
 def call(name: str, fn, *args):
-    """``fn(*args)``, or NOT_WRITTEN (and a message) while ``fn`` still raises NotImplementedError."""
+    """``fn(*args)``, or NOT_WRITTEN (and a message) while ``fn`` still raises NotImplementedError. While it
+    runs, the library's answers that :func:`blocked` took from the student's copies in ``args`` refuse by the
+    class path too (``MADDPG.critic_targets(learner, ...)``), not only as the copy's own method."""
     try:
-        return fn(*args)
+        with refusing_by_class([a for a in args if REFUSED in getattr(a, "__dict__", {})]):
+            return fn(*args)
     except NotImplementedError:
         print(f"{name}: not written yet. Fill in the exercise cell above, run it, then run this cell again.")
         return NOT_WRITTEN
@@ -176,15 +181,56 @@ class ShortcutError(CheckFailed):
     """The student's function called the library's own answer to the exercise."""
 
 
+REFUSED = "_refused_in_check"
+"""The attribute of a student's copy that names the library methods it refuses, and the message for each."""
+
+
 def blocked(owner, method: str, name: str):
     """``owner`` (the student's copy) with ``method`` replaced by one that refuses: it is the library's own
-    answer to exercise ``name``, which the check compares with."""
+    answer to exercise ``name``, which the check compares with. Within :func:`call` the class's method refuses
+    for this copy (and any copy made of it) as well."""
+    message = (f"{name}: it calls {type(owner).__name__}.{method}, the library's own answer to this exercise (what "
+               "the check compares with): write the computation yourself")
+
     def refuse(*args, **kwargs):
-        raise ShortcutError(f"{name}: it calls {type(owner).__name__}.{method}, the library's own answer to this "
-                            "exercise (what the check compares with): write the computation yourself")
+        raise ShortcutError(message)
 
     setattr(owner, method, refuse)
+    vars(owner).setdefault(REFUSED, {})[method] = message
     return owner
+
+
+@contextlib.contextmanager
+def refusing_by_class(owners: list):
+    """While inside: each class method that a copy in ``owners`` refuses also refuses when called through the
+    class on such a copy (``Class.method(copy, ...)``); on any other object it runs as it is. Restored after."""
+    patched = []
+    try:
+        for owner in owners:
+            cls = type(owner)
+            for method, message in vars(owner)[REFUSED].items():
+                if any(c is cls and m == method for c, m, _ in patched):
+                    continue
+                original = getattr(cls, method)
+
+                def guard(self, *args, _original=original, _method=method, **kwargs):
+                    refused = vars(self).get(REFUSED, {}) if hasattr(self, "__dict__") else {}
+                    if _method in refused:
+                        raise ShortcutError(refused[_method])
+                    return _original(self, *args, **kwargs)
+
+                patched.append((cls, method, cls.__dict__.get(method, _ABSENT)))
+                setattr(cls, method, guard)
+        yield
+    finally:
+        for cls, method, was in reversed(patched):
+            if was is _ABSENT:
+                delattr(cls, method)
+            else:
+                setattr(cls, method, was)
+
+
+_ABSENT = object()
 
 
 def on_second(name: str, check, what: str) -> None:

@@ -32,7 +32,7 @@ from igx_lite.course.exercise_tools import (ATOL, NAMES, NOT_WRITTEN, PHASES, RT
                                             SECOND_ICM, SECOND_MADDPG, CheckFailed, agents_reached, blocked, call, compare, correct,
                                             expect_tensor, goexplore_fixture, grad_gap, grad_scale, icm_fixture,
                                             maddpg_fixture, on_second, reach, with_generator)
-from igx_lite.env import N_ACTIONS
+from igx_lite.env import N_ACTIONS, GameState
 from igx_lite.goexplore import GoExplore
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
@@ -334,6 +334,10 @@ def _compare_archives(name: str, got: GoExplore, expected: GoExplore) -> None:
             if not np.array_equal(y.actions, x.actions) or not np.allclose(y.returns, x.returns):
                 raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} stores another way "
                                      "(actions from the reset, or returns along it)")
+            if not isinstance(y.snapshot, GameState):
+                raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} stores {type(y.snapshot).__name__} "
+                                  "as its snapshot, expected the game there (explorer.game.snapshot(), taken after "
+                                  "the step)")
             if y.snapshot.t != x.snapshot.t or not (np.allclose(y.snapshot.pos, x.snapshot.pos)
                                                     and np.allclose(y.snapshot.vel, x.snapshot.vel)):
                 raise CheckFailed(f"{name}: wrong archive update in {owner}: cell {c} stores another snapshot "
