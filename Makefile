@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # edition (solutions in the exercise cells); `make student` writes the student edition into $(STUDENT).
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast notebooks readme lab student reproduce bench clean
+.PHONY: venv test test-fast notebooks readme lab student grade reproduce bench clean
 STUDENT ?= student
 
 venv: $(STAMP)
@@ -49,6 +49,12 @@ lab: $(STAMP)
 # check cells read-only, no outputs. tests/test_student_edition.py runs it with nothing filled in.
 student: $(STAMP)
 	$(BIN)/python -m igx_lite student --out $(STUDENT)
+
+# Grade a class: SUBMISSIONS/<student>/*.ipynb through nbgrader (autograde, feedback) into $(GRADING)/grades.csv.
+GRADING ?= grading
+grade: $(STAMP)
+	@test -n "$(SUBMISSIONS)" || { echo "make grade SUBMISSIONS=folder (one folder per student, holding notebooks)"; exit 2; }
+	$(BIN)/python -m igx_lite grade "$(SUBMISSIONS)" --out $(GRADING)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m igx_lite reproduce

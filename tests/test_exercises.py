@@ -38,8 +38,7 @@ def test_every_check_accepts_the_instructor_solution_and_reports_an_unwritten_st
     def stub(*args):
         raise NotImplementedError
 
-    assert check(stub) is False
-    assert "not written yet" in capsys.readouterr().out
+    fails(check, stub, "not written yet")  # an unwritten exercise fails its check: graded, it scores nothing
 
 
 # -- the critic target and loss ------------------------------------------------------------
@@ -377,8 +376,8 @@ def test_the_notebook_07_checks_accept_the_solutions_and_name_the_usual_mistakes
     def stub(*args):
         raise NotImplementedError
 
-    assert reading.check_welch_p(stub, DATA) is False and reading.check_iqm(stub, DATA) is False
-    assert capsys.readouterr().out.count("not written yet") == 2
+    fails(lambda f: reading.check_welch_p(f, DATA), stub, "welch_p: not written yet")
+    fails(lambda f: reading.check_iqm(f, DATA), stub, "iqm: not written yet")
     fails(lambda f: reading.check_welch_p(f, DATA), lambda a, b: stats.ttest_ind(a, b).pvalue,
           "wrong value for Go-Explore (live) against MADDPG", "Student's test with pooled variances")
     fails(lambda f: reading.check_iqm(f, DATA), lambda v: float(np.mean(v)), "the mean of all the values")
@@ -434,8 +433,7 @@ def test_the_notebook_04_check_accepts_the_solution_and_names_the_usual_mistakes
     def stub(*args):
         raise NotImplementedError
 
-    assert reading.check_smallest_detectable(stub, DATA) is False
-    assert "smallest_detectable: not written yet" in capsys.readouterr().out
+    fails(lambda f: reading.check_smallest_detectable(f, DATA), stub, "smallest_detectable: not written yet")
 
     def normal(sd, n_a, n_b, alpha, power):
         return (stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)) * sd * np.sqrt(1 / n_a + 1 / n_b)

@@ -43,7 +43,10 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
                 assert got.source == was.source
 
 
-def test_the_student_edition_runs_with_nothing_filled_in_and_no_check_says_correct(student, monkeypatch, tmp_path):
+def test_the_student_edition_with_nothing_filled_in_fails_every_check_as_not_written_and_nothing_else(student,
+                                                                                                    monkeypatch, tmp_path):
+    """Run top to bottom (errors allowed, as a student's "run all" is not), every check cell fails saying its
+    exercise is not written yet (so graded, it scores nothing), no other cell fails, and no check says correct."""
     from nbclient import NotebookClient
 
     out, _ = student
@@ -51,14 +54,17 @@ def test_the_student_edition_runs_with_nothing_filled_in_and_no_check_says_corre
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("IGX_RUNS", str(tmp_path / "runs"))
     for notebook in editions.exercise_notebooks():
-        names = sorted(vars(editions.instructor_solutions()).keys() & _defined(notebook))
         nb = nbformat.read(out / notebook.name, as_version=4)
-        NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(out)}}).execute()
+        NotebookClient(nb, timeout=600, kernel_name="python3", allow_errors=True,
+                       resources={"metadata": {"path": str(out)}}).execute()
         text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-        errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
-        assert not errors, (notebook.name, errors)
-        for name in names:
-            assert f"{name}: not written yet" in text, (notebook.name, name)
+        for cell in (c for c in nb.cells if c.cell_type == "code"):
+            errors = [o for o in cell.outputs if o.output_type == "error"]
+            if editions.is_check_cell(cell):
+                assert errors and errors[0].ename == "NotWritten" and "not written yet" in errors[0].evalue, \
+                    (notebook.name, cell.source[:200], errors)
+            else:
+                assert not errors, (notebook.name, cell.source[:200], errors)
         assert ": correct (" not in text, notebook.name
 
 

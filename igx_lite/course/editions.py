@@ -5,8 +5,9 @@ In the instructor edition every exercise cell holds its solution between ``### B
 ``### END SOLUTION`` and is marked as a solution cell in nbgrader's metadata; the check cell after it is
 marked read-only. ``nbgrader generate_assignment`` (nbgrader's own tool, run by :func:`write_student`)
 replaces each solution with ``raise NotImplementedError``, locks the check cells and clears every output.
-Nothing else changes, so the student edition runs top to bottom, and each check says "not written yet"
-until its exercise is filled in.
+Nothing else changes: every cell but the checks runs, and each check fails saying "not written yet" until its
+exercise is filled in. Each check cell is an autograded test cell with points in its metadata, so nbgrader's
+``autograde`` and ``validate`` count an unwritten or wrong exercise as failed.
 
 :func:`instructor_solutions` runs the solution cells on their own, for the tests of the checks.
 """
@@ -41,6 +42,13 @@ def solution_cells(notebook: Path) -> list[nbformat.NotebookNode]:
     """The code cells of ``notebook`` that nbgrader's metadata marks as solutions."""
     nb = nbformat.read(notebook, as_version=4)
     return [c for c in nb.cells if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
+
+
+def is_check_cell(cell) -> bool:
+    """Whether a cell is an exercise's check: an autograded test cell in nbgrader's metadata, or (before points were
+    given) a locked code cell that is not a solution."""
+    grading = cell.metadata.get("nbgrader", {})
+    return cell.cell_type == "code" and not grading.get("solution") and bool(grading.get("grade") or grading.get("locked"))
 
 
 def exercise_notebooks(folder: Path | None = None) -> list[Path]:

@@ -112,19 +112,24 @@ class CheckFailed(AssertionError):
 
 
 NOT_WRITTEN = object()
-"""What :func:`call` returns while the student's function is still the stub."""
+"""What a check's inner run returns for an unwritten function (:func:`call` raises :class:`NotWritten` first)."""
+
+
+class NotWritten(CheckFailed):
+    """The student's function is still the stub: the check fails, and so its exercise scores nothing when graded
+    (nbgrader counts a check cell that raises as failed), with a message that says what to do."""
 
 
 def call(name: str, fn, *args):
-    """``fn(*args)``, or NOT_WRITTEN (and a message) while ``fn`` still raises NotImplementedError. While it
-    runs, the library's answers that :func:`blocked` took from the student's copies in ``args`` refuse by the
-    class path too (``MADDPG.critic_targets(learner, ...)``), not only as the copy's own method."""
+    """``fn(*args)``; :class:`NotWritten` while ``fn`` still raises NotImplementedError. While it runs, the
+    library's answers that :func:`blocked` took from the student's copies in ``args`` refuse by the class path
+    too (``MADDPG.critic_targets(learner, ...)``), not only as the copy's own method."""
     try:
         with refusing_by_class([a for a in args if REFUSED in getattr(a, "__dict__", {})]):
             return fn(*args)
     except NotImplementedError:
-        print(f"{name}: not written yet. Fill in the exercise cell above, run it, then run this cell again.")
-        return NOT_WRITTEN
+        raise NotWritten(f"{name}: not written yet. Fill in the exercise cell above, run it, then run this cell "
+                         "again.") from None
 
 
 def expect_tensor(name: str, got, shape: tuple, axes: str) -> None:

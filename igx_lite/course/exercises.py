@@ -12,8 +12,8 @@ It prints one line when the function is right, and raises an ``AssertionError`` 
 says what is wrong when it is not: the shape (expected against got), the value (the
 largest difference and where it is, with the likely cause when the answer matches a
 typical mistake), or the gradient (which network it reaches, which it misses). A
-function that still raises ``NotImplementedError`` is reported as not written yet,
-and the check returns False instead of failing, so a notebook runs top to bottom.
+function that still raises ``NotImplementedError`` fails its check as not written yet
+(``NotWritten``), so that an unwritten exercise scores nothing when the notebook is graded.
 
 The solutions are in the exercise cells of the instructor edition (the committed notebooks, see
 :mod:`igx_lite.course.editions`); the fixed batches and the reports in :mod:`igx_lite.course.exercise_tools`.

@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce_command(commands)
     add_recheck_command(commands)
     add_student_command(commands)
+    add_grade_command(commands)
     return parser
 
 
@@ -169,6 +170,27 @@ def add_student_command(commands) -> None:
         "nbgrader's generate_assignment writes the student edition from them: each solution replaced by "
         "`raise NotImplementedError`, the check cells read-only, every output cleared.")
     student.add_argument("--out", default="student", help="folder for the student notebooks (default: student, git-ignored)")
+
+
+def add_grade_command(commands) -> None:
+    """``grade``: a class's submissions through nbgrader's course flow, into grades and feedback."""
+    grade = commands.add_parser(
+        "grade", help="grade a folder of submissions with nbgrader (autograde, feedback, a grades table)",
+        description="SUBMISSIONS holds one folder per student with their notebooks (SUBMISSIONS/<student>/*.ipynb). "
+        "Each student's notebooks are autograded by nbgrader in a process of their own (an empty home, limits on "
+        "CPU time, memory and file size, a timeout), in smoke mode; then feedback, and OUT/grades.csv: one row "
+        "per student, one column per exercise.")
+    grade.add_argument("submissions", metavar="SUBMISSIONS", help="folder of submissions: SUBMISSIONS/<student>/*.ipynb")
+    grade.add_argument("--out", required=True, help="the grading folder to write (new, or one `grade` made)")
+    grade.add_argument("--cell-timeout", type=positive_int, default=None,
+                       help="seconds a cell may run (default: igx_lite.course.grading.CELL_TIMEOUT)")
+
+
+def grade_command(args: argparse.Namespace) -> int:
+    from igx_lite.course import grading
+
+    grading.grade(args.submissions, args.out, cell_timeout=args.cell_timeout or grading.CELL_TIMEOUT)
+    return 0
 
 
 STUDENT_MARK = ".igx_student"
@@ -358,7 +380,8 @@ def reproduce_targets(args, out: str, what: set, names: list, own_seeds: int | N
 COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_command,
             "reproduce": lambda args, parser: reproduce_command(args),
             "recheck": lambda args, parser: recheck_command(args),
-            "student": lambda args, parser: student_command(args)}
+            "student": lambda args, parser: student_command(args),
+            "grade": lambda args, parser: grade_command(args)}
 
 
 def main(argv: list[str] | None = None) -> int:

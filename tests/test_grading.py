@@ -1,0 +1,92 @@
+"""Grading a simulated class with nbgrader's own flow (``python -m igx_lite grade``): each submission of notebook
+01 gets the grade a careful instructor would give, and its feedback names the reason."""
+
+import csv
+import subprocess
+import sys
+
+import nbformat
+import pytest
+
+from igx_lite.course import editions
+
+INSTRUCTOR = editions.notebooks_folder() / "01_maddpg.ipynb"
+TARGET, ACTOR = "check_critic_target_and_loss", "check_actor_loss"
+
+
+def solutions() -> dict[str, str]:
+    return {c.metadata["nbgrader"]["grade_id"]: c.source for c in nbformat.read(INSTRUCTOR, as_version=4).cells
+            if c.metadata.get("nbgrader", {}).get("solution")}
+
+
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
+    root = tmp_path_factory.mktemp("class")
+    editions.write_student(root / "student")
+    blank = nbformat.read(root / "student" / INSTRUCTOR.name, as_version=4)
+    right = solutions()
+    target, actor = right["critic_target_and_loss"], right["actor_loss"]
+    signature = "def critic_target(learner, rewards, next_obs):"
+    submissions = {
+        "ada": {"critic_target_and_loss": target, "actor_loss": actor},  # everything right
+        "bo": {},  # nothing written
+        "cy": {"critic_target_and_loss": target.replace(signature, signature + "\n    return type(learner)"
+                                                        ".critic_targets(learner, rewards, next_obs)"),
+               "actor_loss": actor},  # the library's answer, through the class
+        "dee": {"critic_target_and_loss": target.replace("learner.config.gamma", "0.95"),  # a default written in
+                "actor_loss": actor.replace(signature.replace("critic_target", "actor_loss"), "")
+                .replace("def actor_loss(learner, obs, actions_onehot):",
+                         "def actor_loss(learner, obs, actions_onehot):\n    while True:\n        pass")},  # loops
+    }
+    for student, cells in submissions.items():
+        nb = nbformat.from_dict(blank)
+        for cell in nb.cells:
+            grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+            if cell.metadata.get("nbgrader", {}).get("solution") and grade_id in cells:
+                cell.source = cells[grade_id]
+        (root / "submissions" / student).mkdir(parents=True)
+        nbformat.write(nb, root / "submissions" / student / INSTRUCTOR.name)
+    done = subprocess.run([sys.executable, "-m", "igx_lite", "grade", str(root / "submissions"), "--out",
+                           str(root / "grading"), "--cell-timeout", "30"], capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-3000:]
+    with open(root / "grading" / "grades.csv", newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    return root / "grading", rows, done.stdout
+
+
+def score(rows, student, exercise):
+    column = next(k for k in rows[student] if k.startswith(f"01_maddpg:{exercise} "))
+    return float(rows[student][column])
+
+
+def test_each_submission_gets_the_grade_an_instructor_would_give(graded):
+    _, rows, stdout = graded
+    assert {s: (score(rows, s, TARGET), score(rows, s, ACTOR)) for s in rows} == {
+        "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0)}
+    assert float(rows["ada"]["total"]) == 6 and "graded 4 submission(s)" in stdout
+
+
+def test_the_feedback_names_the_reason(graded):
+    out, _, _ = graded
+    feedback = {s: (out / "feedback" / s / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()
+                for s in ("bo", "cy", "dee")}
+    assert "not written yet" in feedback["bo"]
+    assert "it calls MADDPG.critic_targets, the library" in feedback["cy"]
+    assert "second configuration" in feedback["dee"]  # gamma written in: right on the defaults only
+    assert "Timeout" in feedback["dee"] or "timed out" in feedback["dee"].lower()
+
+
+def test_a_grading_folder_is_never_written_over_another_folder(tmp_path, capsys):
+    from igx_lite.lab.cli import main
+
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    (tmp_path / "subs" / "ada").mkdir(parents=True)
+    (tmp_path / "subs" / "ada" / "01_maddpg.ipynb").write_text("{}")
+    with pytest.raises(SystemExit) as done:
+        main(["grade", str(tmp_path / "subs"), "--out", str(tmp_path / "mine")])
+    assert done.value.code == 2 and "was not made by `grade`" in capsys.readouterr().err
+    assert (tmp_path / "mine" / "notes.txt").read_text() == "mine"
+    with pytest.raises(SystemExit) as done:
+        main(["grade", str(tmp_path / "nothing"), "--out", str(tmp_path / "new")])
+    assert done.value.code == 2 and "no such folder of submissions" in capsys.readouterr().err
