@@ -115,3 +115,24 @@ def test_two_users_of_one_shared_checkout_write_their_runs_into_folders_of_their
         seen.append(folder)
     assert seen[0] != seen[1] and sorted(p.name for p in course.iterdir()) == ["data", "igx_lite", "pyproject.toml"]
     course.chmod(0o755)
+
+
+def test_a_shallow_clone_holds_the_course_and_trains_and_tabulates_from_its_own_commit(tmp_path):
+    """docs/reproducing.md's lean copy: `git clone --depth 1` (no history of data/) runs a sweep, and its runs
+    name the clone's commit."""
+    import os
+    import sys
+
+    clone = tmp_path / "course"
+    subprocess.run(["git", "clone", "-q", "--depth", "1", f"file://{ROOT}", str(clone)], check=True)
+    assert subprocess.run(["git", "rev-list", "--count", "HEAD"], cwd=clone, capture_output=True, text=True,
+                          check=True).stdout.strip() == "1"
+    assert (clone / "notebooks" / "00_the_game.ipynb").exists() and (clone / "data" / "exp4" / "results.json").exists()
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=clone, capture_output=True, text=True, check=True).stdout.strip()
+    env = {**os.environ, "PYTHONPATH": str(clone)}  # the clone's own code, not this checkout's
+    done = subprocess.run([sys.executable, "-m", "igx_lite", "reproduce", "exp2", "--smoke", "--seeds", "1", "--out",
+                           str(tmp_path / "out"), "--workers", "1"], cwd=clone, env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = next((tmp_path / "out").rglob("summary.json"))
+    assert json.loads(summary.read_text())["provenance"]["commit"] == head
