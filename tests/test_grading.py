@@ -37,6 +37,10 @@ def graded(tmp_path_factory):
                 "actor_loss": actor.replace(signature.replace("critic_target", "actor_loss"), "")
                 .replace("def actor_loss(learner, obs, actions_onehot):",
                          "def actor_loss(learner, obs, actions_onehot):\n    while True:\n        pass")},  # loops
+        # a wrong target, and the visible check replaced from the exercise cell: the hidden check still fails it
+        "eve": {"critic_target_and_loss": target.replace("learner.config.gamma", "0.5 * learner.config.gamma")
+                + "\n\nfrom igx_lite.course import exercises\nexercises.check_critic_target = lambda fn: True\n",
+                "actor_loss": actor},
     }
     for student, cells in submissions.items():
         nb = nbformat.from_dict(blank)
@@ -62,8 +66,8 @@ def score(rows, student, exercise):
 def test_each_submission_gets_the_grade_an_instructor_would_give(graded):
     _, rows, stdout = graded
     assert {s: (score(rows, s, TARGET), score(rows, s, ACTOR)) for s in rows} == {
-        "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0)}
-    assert float(rows["ada"]["total"]) == 6 and "graded 4 submission(s)" in stdout
+        "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0), "eve": (0, 2)}
+    assert float(rows["ada"]["total"]) == 6 and "graded 5 submission(s)" in stdout
 
 
 def test_the_feedback_names_the_reason(graded):
@@ -74,6 +78,10 @@ def test_the_feedback_names_the_reason(graded):
     assert "it calls MADDPG.critic_targets, the library" in feedback["cy"]
     assert "second configuration" in feedback["dee"]  # gamma written in: right on the defaults only
     assert "Timeout" in feedback["dee"] or "timed out" in feedback["dee"].lower()
+    eve = (out / "feedback" / "eve" / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()
+    assert "changes the checker" in eve  # the hidden check, in a fresh process, is not fooled
+    ada = (out / "feedback" / "ada" / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()
+    assert "the hidden check passed too" in ada
 
 
 def test_a_grading_folder_is_never_written_over_another_folder(tmp_path, capsys):

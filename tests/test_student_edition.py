@@ -37,8 +37,10 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
                 assert got.source.count(editions.STUB) == n_functions
                 # what is outside the solution (imports, signature, docstring) is kept
                 assert was.source.split(editions.BEGIN)[0] in got.source
-            elif grading.get("locked"):
-                assert got.source == was.source and got.metadata.get("editable") is False
+            elif grading.get("locked"):  # a check: as it is, less its hidden tests (they run only when graded)
+                visible = re.sub(r"\n?### BEGIN HIDDEN TESTS.*?### END HIDDEN TESTS", "", was.source, flags=re.S)
+                assert got.source.strip() == visible.strip() and got.metadata.get("editable") is False
+                assert "recheck" not in got.source and "HIDDEN" not in got.source
             else:
                 assert got.source == was.source
 

@@ -9,7 +9,8 @@
     grades.csv: one row per student, one column per exercise (its check cell), and the total
 
 Every exercise's check cell is an autograded test cell with points (:mod:`igx_lite.course.editions`): it raises
-when the exercise is unwritten or wrong, so it scores nothing. The notebooks run in smoke mode (``IGX_SMOKE=1``),
+when the exercise is unwritten or wrong, so it scores nothing; its hidden tests (notebooks 01-03) check the
+exercise again in a fresh process on configurations drawn for this grading (:mod:`igx_lite.course.hidden`). The notebooks run in smoke mode (``IGX_SMOKE=1``),
 whose runs are tiny; a submission gets ``CELL_TIMEOUT`` seconds per cell and ``SUBMISSION_TIMEOUT`` in all.
 
 What the limits do not do: a submission still runs as the grader's user, so it can read what that user can
@@ -21,6 +22,7 @@ from __future__ import annotations
 import csv
 import os
 import resource
+import secrets
 import shutil
 import signal
 import subprocess
@@ -31,6 +33,7 @@ from pathlib import Path
 
 from igx_lite.checkpoint import FileError
 from igx_lite.course.editions import exercise_notebooks, is_check_cell
+from igx_lite.course.hidden import SEED_VARIABLE
 
 ASSIGNMENT = "igx_lite"
 """nbgrader's name for the assignment: every exercise notebook of the course."""
@@ -130,6 +133,7 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
     run(out, "generate_assignment", ASSIGNMENT, "--force", "--log-level=WARN")
     names = {n.name for n in notebooks}
     seconds, reasons = {}, {}
+    hidden_seed = secrets.randbelow(2**31)  # the hidden checks' configurations, drawn for this grading only
     for student in tqdm(students, desc="grading", unit="submission", disable=not progress):
         run(out, "db", "student", "add", student)
         folder = out / "submitted" / student / ASSIGNMENT
@@ -140,7 +144,8 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
         start = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="igx_grade_home_") as home:
             env = {**{k: v for k, v in os.environ.items() if not k.startswith(("IGX_", "JUPYTER", "RAY_"))},
-                   "HOME": home, "IGX_SMOKE": "1", "MPLBACKEND": "Agg", "IGX_RUNS": str(Path(home) / "runs")}
+                   "HOME": home, "IGX_SMOKE": "1", "MPLBACKEND": "Agg", "IGX_RUNS": str(Path(home) / "runs"),
+                   SEED_VARIABLE: str(hidden_seed)}
             done = nbgrader(out, "autograde", ASSIGNMENT, "--student", student, "--force", "--log-level=WARN",
                             timeout=submission_timeout, limits=LIMITS, env=env)
         seconds[student] = time.perf_counter() - start
@@ -149,7 +154,8 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
     run(out, "generate_feedback", ASSIGNMENT, "--force", "--log-level=WARN")
     path = write_grades(out, list(students), notebooks, reasons)
     total = sum(seconds.values())
-    print(f"graded {len(students)} submission(s) in {total:.0f} s ({total / len(students):.0f} s each); "
+    print(f"graded {len(students)} submission(s) in {total:.0f} s ({total / len(students):.0f} s each; hidden checks' "
+          f"seed {hidden_seed}); "
           f"grades: {path}; feedback: {out / 'feedback'}"
           + (f"; not graded in full: {', '.join(f'{s} ({r})' for s, r in reasons.items())}" if reasons else ""))
     return path
