@@ -177,7 +177,8 @@ def test_a_sweep_on_a_ray_cluster_writes_the_process_pools_files_bit_for_bit(clu
     assert all(ran_runs(temp) for temp in cluster.temps), "a sweep on two nodes ran runs on only one"
     assert_same_runs(pool_sweep, tmp_path)
     summary = json.loads((run_folders(tmp_path)[0] / "summary.json").read_text())
-    assert summary["provenance"]["machine"]["host"] == os.uname().nodename  # the machine that ran it
+    assert summary["provenance"]["machine"]["cores"] == os.cpu_count()  # the machine that ran it, by its CPU
+    assert "host" not in summary["provenance"]["machine"] and os.uname().nodename not in json.dumps(summary)
     assert "+dirty" in summary["provenance"]["commit"] or len(summary["provenance"]["commit"]) == 40
     assert not list(tmp_path.glob("exp4/*/seed_*/checkpoint.pt")) and not list(tmp_path.glob("exp4/*/seed_*/.*.tmp"))
 

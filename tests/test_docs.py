@@ -136,3 +136,34 @@ def test_a_shallow_clone_holds_the_course_and_trains_and_tabulates_from_its_own_
     assert done.returncode == 0, done.stderr[-2000:]
     summary = next((tmp_path / "out").rglob("summary.json"))
     assert json.loads(summary.read_text())["provenance"]["commit"] == head
+
+
+def main_job_commands(root: Path) -> list[list[str]]:
+    """The commands of the Makefile's ``reproduce`` target, as argument lists after ``python``. While
+    experiment 6's sweep is not complete in ``root``, its first command names every target but exp6 (the full
+    main job would train exp6's missing runs for hours)."""
+    lines = (root / "Makefile").read_text().split("\nreproduce:", 1)[1].split("\n\n", 1)[0].splitlines()[1:]
+    commands = [line.strip().removeprefix("$(BIN)/python").split() for line in lines]
+    assert commands and all(c[:3] == ["-m", "igx_lite", "reproduce"] for c in commands), commands
+    if not (root / "data" / "exp6" / "results.json").exists():
+        commands[0] = commands[0] + ["baseline", "exp1", "exp2", "exp3", "recording", "exp4", "exp5"]
+    return commands
+
+
+def test_the_main_job_on_a_complete_clone_changes_no_tracked_file(tmp_path):
+    """The main job's outputs are rewritten only when what they are computed from changed: on a clone whose
+    data/ holds every run, `make reproduce`'s commands leave `git status` clean (tables keep the provenance of
+    the runs they summarise, figures their bytes, recordings their stamps)."""
+    import os
+    import sys
+
+    clone = tmp_path / "course"
+    subprocess.run(["git", "clone", "-q", "--depth", "1", f"file://{ROOT}", str(clone)], check=True)
+    env = {**os.environ, "PYTHONPATH": str(clone), "HOME": str(tmp_path / "home")}
+    for command in main_job_commands(clone):
+        done = subprocess.run([sys.executable, *command, "--workers", "1"], cwd=clone, env=env, capture_output=True,
+                              text=True, timeout=900)
+        assert done.returncode == 0, done.stderr[-2000:]
+    status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone, capture_output=True,
+                            text=True, check=True).stdout
+    assert status == "", f"the main job changed tracked files or left new ones:\n{status}"

@@ -54,7 +54,8 @@ def test_a_smoke_sweep_of_experiment_4_writes_its_runs_tables_and_verdict(tmp_pa
     assert "primary: I-Go-Explore (live) vs MADDPG" in text and "Holm" in text
     assert "experiment 4: 10 runs" in capsys.readouterr().out  # the up-front estimate
     recordings = sorted(p.name for p in (tmp_path / "exp4" / "recordings").iterdir())
-    assert recordings == ["maddpg_vs_ge_live.rrd"]  # MADDPG's and Go-Explore (live)'s predators, side by side
+    assert recordings == ["maddpg_vs_ge_live.rrd", "sources.json"]  # MADDPG's and Go-Explore (live)'s predators, side
+    # by side, and the two models they were drawn from
     path = tmp_path / "exp4" / RECORDING
     roots = {chunk.entity_path.split("/")[1] for chunk in RrdReader(path).stream()}
     assert {"maddpg", "go_explore_live", "catches"} <= roots, roots

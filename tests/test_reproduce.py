@@ -24,10 +24,20 @@ def test_a_smoke_sweep_writes_every_run_table_figure_and_recording_and_skips_fin
     assert {"exp2_returns.png", "exp2_intrinsic.png"} <= {p.name for p in (folder / "figures").iterdir()}
     assert json.loads((folder / "results.json").read_text())["groups"].keys() == result["groups"].keys()
     assert "ICM (short)" in (folder / "results.md").read_text() and "-15.66" in capsys.readouterr().out
-    # Started again: nothing is trained twice.
-    stamp = {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
-    reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
-    assert stamp == {p: p.stat().st_mtime_ns for p in folder.glob("*/seed_*/summary.json")}
+    # Started again: nothing is trained twice, and no file is written again (tables, figures, recordings).
+    stamp = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in tmp_path.rglob("*") if p.is_file() and p.name != ".lock"}
+    reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False)
+    again = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in tmp_path.rglob("*") if p.is_file() and p.name != ".lock"}
+    assert again == stamp, [str(p.relative_to(tmp_path)) for p in again if again[p] != stamp.get(p)]
+    # A recording drawn from another model than the run's now (sources.json says which): it, and only it, is
+    # drawn again.
+    recording, sources = folder / "recordings" / "short_icm.rrd", folder / "recordings" / "sources.json"
+    drawn = json.loads(sources.read_text())
+    assert drawn.keys() == {p.name for p in (folder / "recordings").glob("*.rrd")}
+    sources.write_text(json.dumps({**drawn, recording.name: "0" * 64}))
+    reproduce(("exp2",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False)
+    assert recording.stat().st_mtime_ns != stamp[recording][0]
+    assert (folder / "recordings" / "long_icm.rrd").stat().st_mtime_ns == stamp[folder / "recordings" / "long_icm.rrd"][0]
     # Another experiment later: its tables join the first one's instead of replacing them.
     reproduce(("exp3",), seeds=2, out=tmp_path, smoke=True, workers=1, progress=False, record=False)
     stored = json.loads((folder / "results.json").read_text())

@@ -25,15 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import GameConfig
 from igx_lite.experiments.paper import regime_configs
 from igx_lite.experiments.statistics import bootstrap_ci, compare_seeds, iqm, probability_of_improvement
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
-from igx_lite.lab.files import atomic_write_json, folder_lock
-from igx_lite.lab.provenance import provenance
-from igx_lite.lab.run_folder import SUMMARY
+from igx_lite.lab.files import drawn_from, folder_lock, note_drawn, read_json, write_if_changed, write_record
+from igx_lite.lab.provenance import runs_provenance
+from igx_lite.lab.run_folder import SUMMARY, read_summary
 from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.train_config import CURIOUS, EXPLORING, TrainConfig
 
@@ -182,23 +181,26 @@ def write_exp4_recordings(folder: Path) -> list[Path]:
     """Test episodes of the RECORDED_ARMS arms' trained predators (seed RECORDED_SEED of each) against the
     frozen prey, side by side in one recording (``folder/RECORDING``): episode k of both arms from the same test
     seed, on the same frames (:func:`igx_lite.viz.comparison.write_comparison`). Nothing is written when an arm's
-    seed keeps no model.pt; a recording already there is kept (rerun stamps each file it writes, so writing it
-    again would change the committed bytes, not what they show): delete it to write it again. Returns the
-    files written: that one, or none."""
+    seed keeps no model.pt; a recording already drawn from these two models is kept (rerun stamps each file it
+    writes, so writing it again would change the committed bytes, not what they show;
+    :func:`igx_lite.lab.files.drawn_from`): delete it to write it again. Returns the files written: that one,
+    or none."""
     from igx_lite.lab.run_folder import MODEL, load_model
     from igx_lite.rollout import play_episode
     from igx_lite.train_config import TEST_SEED
     from igx_lite.viz.comparison import write_comparison
 
     path, runs = folder / RECORDING, [folder / arm / f"seed_{RECORDED_SEED}" for arm in RECORDED_ARMS]
-    if path.exists() or not all((run / MODEL).exists() for run in runs):
+    if not all((run / MODEL).exists() for run in runs) or drawn_from(path, [run / MODEL for run in runs]):
         return []
     test_seeds, arms, scenes = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES), {}, []
     for arm, run in zip(RECORDED_ARMS, runs):
         trainer = load_model(run)
         arms[LABELS[arm]] = [play_episode(trainer.eval_game, trainer.learner.act, s) for s in test_seeds]
         scenes.append(trainer.eval_game.scene())
-    return [write_comparison(path, scenes[0], arms, recording_id=f"exp4/{Path(RECORDING).stem}")]
+    written = write_comparison(path, scenes[0], arms, recording_id=f"exp4/{Path(RECORDING).stem}")
+    note_drawn(path, [run / MODEL for run in runs])
+    return [written]
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
@@ -223,10 +225,16 @@ def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: 
         record = {"experiment": name, "seeds": seeds, **extra, "smoke": smoke, "episodes": specs[0].config.episodes,
                   "arms": {arm.label: arm.folder for arm in arms}, "measures": measures,
                   "analysis": analyse_arms(measures, primary, secondary),
-                  "sweep_seconds": round(time.perf_counter() - start, 1), "provenance": provenance(specs[0].command)}
+                  "sweep_seconds": round(time.perf_counter() - start, 1),
+                  "provenance": runs_provenance([read_summary(s.out) for s in specs])}  # who trained the runs, where
         text = format_exp4(record)
-        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
-        atomic_write_json(folder / "results.json", record)  # last: its presence says the tables are whole
+        # Rewritten only when a number changed: a rebuild on complete runs leaves both files as they are
+        # (with the sweep_seconds of the sweep that trained them).
+        write_if_changed(folder / "results.md", (text + "\n").encode())
+        if not todo and (folder / "results.json").exists():  # nothing trained now: the time of the sweep that did
+            old = read_json(folder / "results.json", dict, "delete it: it is written again")
+            record["sweep_seconds"] = old.get("sweep_seconds", record["sweep_seconds"])
+        write_record(folder / "results.json", record, volatile=("sweep_seconds",))  # last: the tables are whole
     print(text)
     return record
 

@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from igx_lite.lab.files import read_json
+from igx_lite.lab.provenance import commits_text
 from igx_lite.viz.palette import label_colors
 
 
@@ -259,7 +260,7 @@ def readme_block(data: str | Path) -> str:
     prov = record["provenance"]
     seconds = [m["train_seconds"] for runs in record["measures"].values() for m in runs]
     return (f"Computed by `igx_lite.experiments.exp4_report.exp4_conclusion` from `data/exp4/results.json` (`{prov['command']}`, "
-            f"commit {prov['commit'][:7]}, {prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}; "
+            f"{commits_text(prov['commit'])}, {prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}; "
             f"{len(seconds)} runs, {sum(seconds) / 3600:.1f} hours of training on one core each, "
             f"{min(seconds):.0f}-{max(seconds):.0f} s per run):\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
             "What its arms can and cannot show (written after the results, not part of the design; computed by "
@@ -283,7 +284,7 @@ def reproduction_block(record: dict, data: str | Path) -> str:
     second = read_json(folder / "results.json", dict, f"delete {folder} and train it again")
     prov = second["provenance"]
     return (f"\n\nThe same {sum(len(runs) for runs in second['measures'].values())} runs retrained from an empty folder "
-            f"on another kind of CPU, {prov['machine']['cpu']} ({prov['machine']['cores']} cores, commit {prov['commit'][:7]}, "
+            f"on another kind of CPU, {prov['machine']['cpu']} ({prov['machine']['cores']} cores, {commits_text(prov['commit'])}, "
             f"{prov['date'][:10]}; `data/{REPRODUCTION}`, its command and time in `data/{REPRODUCTION}/timing.txt`), read "
             "as a replication by `igx_lite.experiments.exp4_report.reproduction_reading`:\n\n"
             f"```text\n{reproduction_reading(record, second)}\n```")

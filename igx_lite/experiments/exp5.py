@@ -27,6 +27,7 @@ import numpy as np
 
 from igx_lite.experiments.exp4 import Arm, arm_config, run_arms
 from igx_lite.experiments.exp4_report import arms_status
+from igx_lite.lab.provenance import commits_text
 from igx_lite.lab.sweep import RunSpec
 
 FIRST_SEED = 100
@@ -156,7 +157,7 @@ def readme_block(data: str | Path) -> str:
     return (f"{header}\n\n**Verdict: {verdict(record, data)}.** The verdict word is the design's; line 3 of the "
             "reading below measures the confound. (The design's label for the continuation is \"Matched continuation\": "
             "it was matched in its rule, not in its data.) Computed by `igx_lite.experiments.exp5.verdict` from "
-            f"`data/exp5/results.json` (`{prov['command']}`, commit {prov['commit'][:7]}, {prov['machine']['cpu']}):"
+            f"`data/exp5/results.json` (`{prov['command']}`, {commits_text(prov['commit'])}, {prov['machine']['cpu']}):"
             f"\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
             "What its arms can and cannot show (written after the results, not part of the design; computed by "
             "`igx_lite.experiments.exp5.exp5_reading` from the committed runs; notebook 08 says what it does not show):"

@@ -28,6 +28,7 @@ import numpy as np
 
 from igx_lite.experiments.exp4 import Arm, arm_config, run_arms
 from igx_lite.experiments.exp4_report import arms_status
+from igx_lite.lab.provenance import commits_text
 from igx_lite.lab.sweep import RunSpec
 
 FIRST_SEED = 200
@@ -193,7 +194,7 @@ def readme_block(data: str | Path) -> str:
                 + "); no outcome is shown before all are in. `python -m igx_lite reproduce exp6` continues the sweep.")
     prov = record["provenance"]
     return (f"{header}\n\n**Verdict: {verdict(record)}.** Computed by `igx_lite.experiments.exp6.verdict` from "
-            f"`data/exp6/results.json` (`{prov['command']}`, commit {prov['commit'][:7]}, {prov['machine']['cpu']}):"
+            f"`data/exp6/results.json` (`{prov['command']}`, {commits_text(prov['commit'])}, {prov['machine']['cpu']}):"
             f"\n\n```text\n{exp4_conclusion(record)}\n```\n\n"
             "What its arms can and cannot show (computed by `igx_lite.experiments.exp6.exp6_reading` from the "
             f"committed runs; notebook 09 says what it does not show):\n\n```text\n{exp6_reading(record, data)}\n```")

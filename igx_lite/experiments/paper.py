@@ -27,7 +27,7 @@ from igx_lite.errors import ConfigError
 from igx_lite.evaluate import role_returns
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.icm import ICMConfig
-from igx_lite.lab.files import atomic_write_json
+from igx_lite.lab.files import write_record
 from igx_lite.lab.provenance import provenance
 from igx_lite.maddpg import PRESETS, MADDPGConfig
 from igx_lite.rollout import random_play
@@ -167,7 +167,8 @@ def summarize_returns(returns: np.ndarray, n_predators: int) -> dict:
 
 
 def reproduce_baselines(episodes: int = 1000, seed: int = 0, out: str | Path = "data", argv=None) -> dict:
-    """Random-play baselines for both episode lengths; writes ``out/baseline/random_play.json``."""
+    """Random-play baselines for both episode lengths; writes ``out/baseline/random_play.json`` unless it holds
+    the same numbers already (its timings and provenance are then those of the run that wrote it)."""
     results = {}
     for name, config in tqdm(BASELINE_SETTINGS.items(), desc="random play", unit="setting"):
         start = time.perf_counter()
@@ -181,7 +182,8 @@ def reproduce_baselines(episodes: int = 1000, seed: int = 0, out: str | Path = "
         "results": results,
         "provenance": provenance(argv or ["python", "-m", "igx_lite", "reproduce"]),
     }
-    path = atomic_write_json(Path(out) / "baseline" / "random_play.json", record)
+    path = Path(out) / "baseline" / "random_play.json"
+    written = write_record(path, record, volatile=("seconds", "provenance"))
     for name, r in results.items():
         print(
             f"random play, {r['max_steps']}-step episodes, {r['episodes']} episodes: "
@@ -189,5 +191,5 @@ def reproduce_baselines(episodes: int = 1000, seed: int = 0, out: str | Path = "
             f"predator (each) {r['predator_each']['mean']:.2f} +/- {r['predator_each']['std']:.2f}, "
             f"{100 * r['episodes_with_a_catch']:.0f}% of episodes with a catch"
         )
-    print(f"wrote {path}")
+    print(f"wrote {path}" if written else f"{path}: the same numbers, kept as it is")
     return record

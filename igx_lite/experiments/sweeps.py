@@ -7,7 +7,9 @@ with provenance, model.pt). A sweep started again skips finished runs and resume
 unfinished ones from their checkpoints. When the runs are done, it writes
 ``<out>/<preset>/results.json`` (every table, with the seeds' numbers),
 ``results.md`` (the tables as text), ``figures/*.png`` and ``recordings/*.rrd``; results.json
-comes last and says ``"complete": true`` with the time it was completed. A sweep holds the lock of
+comes last and says ``"complete": true``. Each is rewritten only when what it is computed from changed (a
+table or figure when its bytes would differ; a recording when the model it shows changed), and results.json
+carries the provenance of the runs it summarises: ``reproduce`` on complete runs leaves a checkout as it was. A sweep holds the lock of
 ``<out>/<preset>`` (:func:`igx_lite.lab.files.folder_lock`) from its checks to its last file, so results.json is
 merged by one writer at a time; each run holds its own folder's lock.
 """
@@ -15,21 +17,19 @@ merged by one writer at a time; each run holds its own folder's lock.
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import io
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.errors import ConfigError
 from igx_lite.experiments.paper import EXPERIMENTS, group_config, group_regime, groups_of
 from igx_lite.experiments.tables import TABLE_KEYS, experiment_text, format_table, group_results
-from igx_lite.lab.files import (atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries,
-                               shown)
-from igx_lite.lab.provenance import provenance
-from igx_lite.lab.run_folder import RunFolderError, evaluate_settings, read_metrics
+from igx_lite.lab.files import (atomic_write_json, check_output_folder, drawn_from, folder_lock, note_drawn, read_json,
+                               remove_temporaries, shown, write_if_changed, write_record)
+from igx_lite.lab.provenance import provenance, runs_provenance
+from igx_lite.lab.run_folder import RunFolderError, evaluate_settings, read_metrics, read_summary
 from igx_lite.lab.sweep import RunSpec, run_all
 from igx_lite.maddpg import MADDPGConfig
 from igx_lite.train_config import MAX_SEED
@@ -120,28 +120,36 @@ def reproduce(names=tuple(EXPERIMENTS), seeds: int = 5, preset: str = "default",
         # experiment does not drop the others' tables.
         old = read_results(folder, seeds, smoke)
         experiments = [n for n in EXPERIMENTS if n in names or n in old.get("experiments", [])]
-        record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments,
-                       "groups": {**old.get("groups", {}), **groups},
-                       "provenance": provenance(specs[0].command if specs else "reproduce")}
-        merged = record_json["groups"]
+        merged = {**old.get("groups", {}), **groups}
+        record_json = {"preset": preset, "seeds": seeds, "smoke": smoke, "experiments": experiments, "groups": merged,
+                       # who trained the runs of every table here, and where: the same on any machine that rebuilds it
+                       "provenance": runs_provenance([read_summary(run) for run in group_folders(out, preset, merged)])}
         text = "\n\n".join(experiment_text(n, merged) for n in record_json["experiments"])
-        atomic_write_bytes(folder / "results.md", (text + "\n").encode())
+        write_if_changed(folder / "results.md", (text + "\n").encode())  # each output rewritten only if it changed
         write_figures(names, specs, folder)
         if record:
             write_recordings(specs, folder)
         # Last: a results.json that says complete is never beside missing tables, figures or recordings.
-        record_json.update(complete=True, completed=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
-        atomic_write_json(folder / RESULTS, record_json)
+        record_json.update(complete=True)
+        write_record(folder / RESULTS, record_json)
     for t in tables.values():
         print(t["test"] + "\n\n" + t["test_full"] + "\n")
     return record_json
 
 
+def group_folders(out: Path, preset: str, groups: dict) -> list[Path]:
+    """The run folders of ``groups`` (results.json's: group -> {"seeds": [...], ...}) where :func:`specs_for`
+    places them (a group shared with another regime lives in that regime's folder)."""
+    return [out / group_regime(group, preset) / group / f"seed_{seed}"
+            for group, values in sorted(groups.items()) for seed in values["seeds"]]
+
+
 def save_figure(fig, path: Path) -> None:
-    """A matplotlib figure written as PNG like every other result: whole, or not at all."""
+    """A matplotlib figure written as PNG like every other result: whole, or not at all, and only when its
+    pixels or metadata changed (the same runs draw the same bytes)."""
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=FIGURE_DPI)
-    atomic_write_bytes(path, buffer.getvalue())
+    fig.savefig(buffer, format="png", dpi=FIGURE_DPI, metadata={"Software": None})
+    write_if_changed(path, buffer.getvalue())
 
 
 def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
@@ -170,7 +178,7 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
     """A short recording of test episodes of seed 0's trained policy, for every group of this regime
     (``<group>.rrd``), and one sampled test episode under full observability (``<group>_full_view.rrd``)."""
     from igx_lite.env import TagGame
-    from igx_lite.lab.run_folder import load_model
+    from igx_lite.lab.run_folder import MODEL, load_model
     from igx_lite.rollout import play_episode
     from igx_lite.train_config import TEST_SEED
     from igx_lite.viz.curiosity_maps import play_with_curiosity
@@ -179,6 +187,10 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
     for spec in specs:
         if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live
             continue
+        name, sources = spec.out.parent.name, [spec.out / MODEL]
+        targets = [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
+        if all(drawn_from(target, sources) for target in targets):
+            continue  # drawn from this very model already
         trainer = load_model(spec.out)
         game = trainer.eval_game
         seeds = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)
@@ -186,14 +198,14 @@ def write_recordings(specs: list[RunSpec], folder: Path) -> None:
             traces = [play_with_curiosity(game, trainer.learner, trainer.curiosity, s) for s in seeds]
         else:
             traces = [play_episode(game, trainer.learner.act, s) for s in seeds]
-        write_episodes(folder / "recordings" / f"{spec.out.parent.name}.rrd", game.scene(), traces,
-                       recording_id=f"{folder.name}/{spec.out.parent.name}")
+        write_episodes(targets[0], game.scene(), traces, recording_id=f"{folder.name}/{name}")
         # The paper's test setting as read in notebook 04: every agent sees everything, actions sampled.
         full = TagGame(dataclasses.replace(trainer.config.game, view_radius=None))
         rng = np.random.default_rng([trainer.config.seed, 4])  # the stream Trainer.test(actions="sampled") uses
         trace = play_episode(full, lambda obs: trainer.learner.act(obs, rng), TEST_SEED)
-        write_episodes(folder / "recordings" / f"{spec.out.parent.name}_full_view.rrd", full.scene(), [trace],
-                       recording_id=f"{folder.name}/{spec.out.parent.name}_full_view")
+        write_episodes(targets[1], full.scene(), [trace], recording_id=f"{folder.name}/{name}_full_view")
+        for target in targets:
+            note_drawn(target, sources)
 
 
 def load_results(out: str | Path = "data", preset: str = "default") -> dict:

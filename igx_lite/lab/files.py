@@ -16,6 +16,7 @@ message can name it::
 from __future__ import annotations
 
 import datetime
+import hashlib
 import json
 import os
 import socket
@@ -32,7 +33,80 @@ from igx_lite.checkpoint import TEMPORARY_SUFFIX, FileError, atomic_write_bytes
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
+    """``obj`` as indented JSON in ``path``, whole or not at all."""
     return atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+def write_if_changed(path: str | Path, data: bytes) -> bool:
+    """Write ``data`` to ``path`` (atomically) unless the file already holds exactly these bytes; True if
+    written. The main job rewrites nothing that did not change, so a checkout it ran in stays clean."""
+    path = Path(path)
+    if path.is_file() and path.read_bytes() == data:
+        return False
+    atomic_write_bytes(path, data)
+    return True
+
+
+def without(value: Any, keys: frozenset[str]) -> Any:
+    """``value`` with every dict entry named in ``keys`` removed, at any depth."""
+    if isinstance(value, dict):
+        return {k: without(v, keys) for k, v in value.items() if k not in keys}
+    if isinstance(value, list):
+        return [without(v, keys) for v in value]
+    return value
+
+
+def write_record(path: str | Path, record: dict, volatile: tuple[str, ...] = ()) -> bool:
+    """Write a JSON record unless the file holds the same one. Entries named in ``volatile`` (at any depth:
+    timings, the date and machine of a rebuild) do not count: a record that differs only there is kept as it
+    is, with its own timings and provenance. True if written."""
+    path, keys = Path(path), frozenset(volatile)
+    if path.is_file() and keys:
+        try:
+            old = json.loads(path.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, ValueError):
+            old = None
+        if isinstance(old, dict) and without(old, keys) == without(json.loads(json.dumps(record)), keys):
+            return False
+    return write_if_changed(path, (json.dumps(record, indent=2, sort_keys=False) + "\n").encode())
+
+
+SOURCES = "sources.json"
+"""Beside files drawn from runs (recordings): which bytes each was drawn from, ``name -> sha256``."""
+
+
+def digest(paths: list[Path]) -> str:
+    """The sha256 of the files ``paths``, in order, as hex."""
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(Path(path).read_bytes())
+    return h.hexdigest()
+
+
+def drawn_from(target: Path, sources: list[Path]) -> bool:
+    """Whether ``target`` exists and was drawn from ``sources`` as they are now (``SOURCES`` beside it says
+    so). A rerun recording is stamped with a new id each time it is written, so drawing it again from the
+    same runs would change its bytes and nothing it shows: the main job draws one only when it is missing or
+    its runs changed. A target already there with no entry is taken as drawn from today's sources, and
+    entered (delete it to draw it again)."""
+    target = Path(target)
+    record_path = target.parent / SOURCES
+    record = read_json(record_path, dict, "delete it: it is written again") if record_path.exists() else {}
+    if not target.exists():
+        return False
+    now = digest(sources)
+    if target.name not in record:
+        note_drawn(target, sources, now)
+        return True
+    return record[target.name] == now
+
+
+def note_drawn(target: Path, sources: list[Path], now: str | None = None) -> None:
+    """Enter in ``SOURCES`` that ``target`` was just drawn from ``sources``."""
+    record_path = Path(target).parent / SOURCES
+    record = read_json(record_path, dict, "delete it: it is written again") if record_path.exists() else {}
+    record[Path(target).name] = now or digest(sources)
+    write_if_changed(record_path, (json.dumps(dict(sorted(record.items())), indent=2) + "\n").encode())
 
 
 def read_json(path: str | Path, kind: type = dict, remedy: str = "delete it, or choose another folder") -> Any:
