@@ -40,6 +40,7 @@ readme: $(STAMP)
 		exp4_report.write_readme_block('docs/results.md', 'data'); \
 		exp4_report.write_readme_block('docs/results.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block); \
 		exp4_report.write_readme_block('docs/results.md', 'data', exp6.README_START, exp6.README_END, exp6.readme_block)"
+	$(BIN)/python -c "from igx_lite.course import schedule; schedule.write_course_block('docs/course.md')"
 
 # As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)

@@ -11,7 +11,7 @@ import pytest
 from igx_lite.course import editions
 
 INSTRUCTOR = editions.notebooks_folder() / "01_maddpg.ipynb"
-TARGET, ACTOR = "check_critic_target_and_loss", "check_actor_loss"
+TARGET, ACTOR, ANSWER = "check_critic_target_and_loss", "check_actor_loss", "answer_01"
 
 
 def solutions() -> dict[str, str]:
@@ -42,6 +42,7 @@ def graded(tmp_path_factory):
                 + "\n\nfrom igx_lite.course import exercises\nexercises.check_critic_target = lambda fn: True\n",
                 "actor_loss": actor},
     }
+    submissions["ada"][ANSWER] = "The prey's boundary penalty is dense and the catch reward is sparse."  # a written answer
     for student, cells in submissions.items():
         nb = nbformat.from_dict(blank)
         for cell in nb.cells:
@@ -68,6 +69,28 @@ def test_each_submission_gets_the_grade_an_instructor_would_give(graded):
     assert {s: (score(rows, s, TARGET), score(rows, s, ACTOR)) for s in rows} == {
         "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0), "eve": (0, 2)}
     assert float(rows["ada"]["total"]) == 6 and "graded 5 submission(s)" in stdout
+
+
+def test_a_written_answer_waits_for_a_person_and_counts_once_graded(graded):
+    """Written answers are graded by a person: grades.csv says so (an unchanged answer scores 0 at once, as nbgrader
+    scores it); once the formgrader's score is in the gradebook, `grade --tabulate` counts it."""
+    from nbgrader.api import Gradebook
+
+    out, rows, _ = graded
+    column = next(k for k in rows["ada"] if k.startswith(f"01_maddpg:{ANSWER} "))
+    assert rows["ada"][column] == "to grade" and "1 written answer(s) to grade" in rows["ada"]["note"]
+    assert rows["bo"][column] == "0"  # left as the student edition gave it
+    with Gradebook(f"sqlite:///{out / 'gradebook.db'}") as gradebook:  # what the formgrader does
+        grade = gradebook.find_grade(ANSWER, "01_maddpg", "igx_lite", "ada")
+        grade.manual_score = 1.5
+        gradebook.db.commit()
+    done = subprocess.run([sys.executable, "-m", "igx_lite", "grade", "--tabulate", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    with open(out / "grades.csv", newline="") as f:
+        again = {row["student"]: row for row in csv.DictReader(f)}
+    assert again["ada"][column] == "1.5" and float(again["ada"]["total"]) == 7.5 and again["ada"]["note"] == ""
+    assert {s: again[s]["total"] for s in again if s != "ada"} == {s: rows[s]["total"] for s in rows if s != "ada"}
 
 
 def test_the_feedback_names_the_reason(graded):

@@ -24,19 +24,24 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
     exercises = editions.exercise_notebooks()
     assert [p.name for p in exercises] == ["01_maddpg.ipynb", "02_curiosity.ipynb", "03_go_explore.ipynb",
                                            "04_experiment1.ipynb", "07_experiment4.ipynb"]
-    for notebook in exercises:
+    assert editions.graded_notebooks() == sorted(INSTRUCTOR.glob("*.ipynb"))  # a written question in every one
+    for notebook in editions.graded_notebooks():
         mine = nbformat.read(out / notebook.name, as_version=4)
         theirs = nbformat.read(notebook, as_version=4)
         assert len(mine.cells) == len(theirs.cells)
         for got, was in zip(mine.cells, theirs.cells):
             grading = was.metadata.get("nbgrader", {})
             assert not got.get("outputs"), "the student edition has no stored outputs"
-            if grading.get("solution"):
+            if editions.is_answer_cell(was):  # a written answer: the model answer and rubric replaced by the stub
+                assert got.source.strip() == editions.TEXT_STUB and got.metadata.get("editable") is not False
+            elif grading.get("solution"):
                 assert editions.BEGIN in was.source and editions.BEGIN not in got.source
                 n_functions = len(re.findall(r"^def ", was.source, flags=re.M))
                 assert got.source.count(editions.STUB) == n_functions
                 # what is outside the solution (imports, signature, docstring) is kept
                 assert was.source.split(editions.BEGIN)[0] in got.source
+            elif grading.get("locked") and was.cell_type == "markdown":  # a question: as it is, locked
+                assert got.source == was.source and got.metadata.get("editable") is False
             elif grading.get("locked"):  # a check: as it is, less its hidden tests (they run only when graded)
                 visible = re.sub(r"\n?### BEGIN HIDDEN TESTS.*?### END HIDDEN TESTS", "", was.source, flags=re.S)
                 assert got.source.strip() == visible.strip() and got.metadata.get("editable") is False

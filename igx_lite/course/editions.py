@@ -3,7 +3,9 @@ student edition from them.
 
 In the instructor edition every exercise cell holds its solution between ``### BEGIN SOLUTION`` and
 ``### END SOLUTION`` and is marked as a solution cell in nbgrader's metadata; the check cell after it is
-marked read-only. ``nbgrader generate_assignment`` (nbgrader's own tool, run by :func:`write_student`)
+marked read-only. Every notebook also asks a written question: a locked Markdown cell with the question, then
+an answer cell (Markdown, nbgrader's "manually graded answer", with points) holding the model answer and the
+rubric between the same markers; the student edition shows ``TEXT_STUB`` there instead. ``nbgrader generate_assignment`` (nbgrader's own tool, run by :func:`write_student`)
 replaces each solution with ``raise NotImplementedError``, locks the check cells and clears every output.
 Nothing else changes: every cell but the checks runs, and each check fails saying "not written yet" until its
 exercise is filled in. Each check cell is an autograded test cell with points in its metadata, so nbgrader's
@@ -29,6 +31,11 @@ from igx_lite.lab.files import repository_root
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 STUB = "raise NotImplementedError  # your code here"
 """What a solution becomes in the student edition (nbgrader's ``ClearSolutions.code_stub``)."""
+TEXT_STUB = "YOUR ANSWER HERE"
+"""What a written answer's model answer and rubric become in the student edition (``ClearSolutions.text_stub``)."""
+RUBRIC = ("**Rubric", "Full", "Partial", "None")
+"""What every answer cell's solution holds, in this order after its model answer: the rubric's heading and its
+three levels (a full, a partial and a wrong answer)."""
 
 ASSIGNMENT = "student"
 """nbgrader's name for the assignment: the folder it reads the instructor edition from and writes to."""
@@ -44,6 +51,18 @@ def solution_cells(notebook: Path) -> list[nbformat.NotebookNode]:
     return [c for c in nb.cells if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
 
 
+def answer_cells(notebook: Path) -> list[nbformat.NotebookNode]:
+    """The written answers of ``notebook``: Markdown cells that nbgrader's metadata marks as graded solutions."""
+    nb = nbformat.read(notebook, as_version=4)
+    return [c for c in nb.cells if is_answer_cell(c)]
+
+
+def is_answer_cell(cell) -> bool:
+    """Whether a cell is a written answer: a manually graded Markdown solution cell with points."""
+    grading = cell.metadata.get("nbgrader", {})
+    return cell.cell_type == "markdown" and bool(grading.get("solution")) and bool(grading.get("grade"))
+
+
 def is_check_cell(cell) -> bool:
     """Whether a cell is an exercise's check: an autograded test cell in nbgrader's metadata, or (before points were
     given) a locked code cell that is not a solution."""
@@ -54,6 +73,11 @@ def is_check_cell(cell) -> bool:
 def exercise_notebooks(folder: Path | None = None) -> list[Path]:
     """The notebooks of ``folder`` (the instructor edition) that hold at least one exercise."""
     return [p for p in sorted((folder or notebooks_folder()).glob("*.ipynb")) if solution_cells(p)]
+
+
+def graded_notebooks(folder: Path | None = None) -> list[Path]:
+    """The notebooks of ``folder`` (the instructor edition) that hold anything graded: an exercise or a question."""
+    return [p for p in sorted((folder or notebooks_folder()).glob("*.ipynb")) if solution_cells(p) or answer_cells(p)]
 
 
 def instructor_solutions(folder: Path | None = None) -> SimpleNamespace:
@@ -87,6 +111,7 @@ def is_instructor_solution(fn) -> bool:
 NBGRADER_CONFIG = f"""\
 c = get_config()  # noqa: F821 (nbgrader's configuration file)
 c.ClearSolutions.code_stub = {{"python": {STUB!r}}}
+c.ClearSolutions.text_stub = {TEXT_STUB!r}
 c.CourseDirectory.source_directory = "source"
 c.CourseDirectory.release_directory = "release"
 """

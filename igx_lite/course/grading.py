@@ -6,7 +6,8 @@
         nbgrader autograde --student, in a process of its own:  an empty home, its own runs folder, limits on
         CPU time, memory, file size and core dumps, and a wall-clock timeout
     nbgrader generate_feedback                                (one HTML page per student and notebook)
-    grades.csv: one row per student, one column per exercise (its check cell), and the total
+    grades.csv: one row per student, one column per exercise (its check cell) and written answer, and the total
+    written answers: graded by a person in nbgrader's formgrader; then ``grade --tabulate`` rewrites grades.csv
 
 Every exercise's check cell is an autograded test cell with points (:mod:`igx_lite.course.editions`): it raises
 when the exercise is unwritten or wrong, so it scores nothing; its hidden tests (notebooks 01-03) check the
@@ -20,6 +21,7 @@ read. Run the grading as a user of its own (not root), with nothing else in its 
 from __future__ import annotations
 
 import csv
+import json
 import os
 import resource
 import secrets
@@ -32,7 +34,7 @@ import time
 from pathlib import Path
 
 from igx_lite.checkpoint import FileError
-from igx_lite.course.editions import exercise_notebooks, is_check_cell
+from igx_lite.course.editions import TEXT_STUB, graded_notebooks, is_answer_cell, is_check_cell
 from igx_lite.course.hidden import SEED_VARIABLE
 
 ASSIGNMENT = "igx_lite"
@@ -55,6 +57,7 @@ c.CourseDirectory.root = {str(course)!r}
 c.CourseDirectory.db_url = "sqlite:///{course / 'gradebook.db'}"
 c.CourseDirectory.course_id = "igx_lite"
 c.ClearSolutions.code_stub = {{"python": "raise NotImplementedError  # your code here"}}
+c.ClearSolutions.text_stub = {TEXT_STUB!r}
 c.ExecutePreprocessor.timeout = {cell_timeout}
 c.Execute.timeout = {cell_timeout}
 """
@@ -120,7 +123,7 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
     submissions, out = Path(submissions).resolve(), Path(out).resolve()
     check_grading_folder(out)
     students = submissions_of(submissions)
-    notebooks = exercise_notebooks(source)
+    notebooks = graded_notebooks(source)
     if out.exists():
         shutil.rmtree(out)
     (out / "source" / ASSIGNMENT).mkdir(parents=True)
@@ -152,6 +155,7 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
         if done.returncode != 0:
             reasons[student] = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else f"exit {done.returncode}"
     run(out, "generate_feedback", ASSIGNMENT, "--force", "--log-level=WARN")
+    (out / REASONS).write_text(json.dumps({"students": list(students), "reasons": reasons}, indent=2) + "\n")
     path = write_grades(out, list(students), notebooks, reasons)
     total = sum(seconds.values())
     print(f"graded {len(students)} submission(s) in {total:.0f} s ({total / len(students):.0f} s each; hidden checks' "
@@ -161,17 +165,37 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
     return path
 
 
+REASONS = "graded.json"
+"""In a grading folder: the students graded, in order, and why a submission could not be graded in full."""
+
+
+def tabulate(out: str | Path) -> Path:
+    """Write ``out/grades.csv`` again from the grading folder's gradebook, as :func:`grade` left it plus the points
+    a person has since given in nbgrader's formgrader (the written answers). Returns its path."""
+    out = Path(out).resolve()
+    if not (out / MARK).exists() or not (out / REASONS).exists():
+        raise FileError(f"{out} is not a grading folder that `python -m igx_lite grade` finished: grade the class first")
+    graded = json.loads((out / REASONS).read_text())
+    notebooks = sorted((out / "source" / ASSIGNMENT).glob("*.ipynb"))
+    return write_grades(out, graded["students"], notebooks, graded["reasons"])
+
+
 def exercise_columns(notebooks: list[Path]) -> list[tuple[str, str, float]]:
-    """(notebook, check cell's grade_id, points) of every exercise of the course, in order."""
+    """(notebook, grade_id, points) of every graded cell of the course, in order: each exercise's check cell and
+    each written answer."""
     import nbformat
 
     columns = []
     for notebook in notebooks:
         for cell in nbformat.read(notebook, as_version=4).cells:
-            if is_check_cell(cell):
+            if is_check_cell(cell) or is_answer_cell(cell):
                 g = cell.metadata["nbgrader"]
                 columns.append((notebook.stem, g["grade_id"], float(g.get("points", 0))))
     return columns
+
+
+MANUAL = "to grade"
+"""grades.csv's entry for a written answer no one has graded yet (in nbgrader's formgrader)."""
 
 
 def write_grades(out: Path, students: list[str], notebooks: list[Path], reasons: dict) -> Path:
@@ -186,11 +210,20 @@ def write_grades(out: Path, students: list[str], notebooks: list[Path], reasons:
         writer.writerow(["student", *(f"{nb}:{cell} ({points:g})" for nb, cell, points in columns), "total",
                          f"of {sum(p for _, _, p in columns):g}", "note"])
         for student in students:
-            scores = []
+            scores, waiting = [], 0
             for notebook, cell, _ in columns:
                 try:
-                    scores.append(float(gradebook.find_grade(cell, notebook, ASSIGNMENT, student).score))
+                    found = gradebook.find_grade(cell, notebook, ASSIGNMENT, student)
                 except MissingEntry:
                     scores.append(0.0)  # not submitted, or not graded (its notebook timed out)
-            writer.writerow([student, *(f"{s:g}" for s in scores), f"{sum(scores):g}", "", reasons.get(student, "")])
+                    continue
+                if found.needs_manual_grade and found.manual_score is None:
+                    scores.append(None)  # a written answer: graded by a person, in nbgrader's formgrader
+                    waiting += 1
+                else:
+                    scores.append(float(found.score))
+            note = "; ".join(filter(None, [reasons.get(student, ""),
+                                           f"{waiting} written answer(s) to grade" if waiting else ""]))
+            writer.writerow([student, *(MANUAL if s is None else f"{s:g}" for s in scores),
+                             f"{sum(s for s in scores if s is not None):g}", "", note])
     return path

@@ -51,12 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
 def add_bench_command(commands) -> None:
     """``bench``: the kit's speed against its peers."""
     bench = commands.add_parser("bench", help="measure the kit's speed against a peer")
-    bench.add_argument("what", choices=["env", "train", "learn", "floor", "sweep"],
+    bench.add_argument("what", choices=["env", "train", "learn", "floor", "sweep", "notebooks"],
                        help="env: this kit's game vs mpe2's simple_tag_v3; train: wall time of MADDPG training; "
                        "learn: several seeds trained, then played against random agents; floor: one per-step "
                        "learning step against the time of its own matrix multiplies alone; sweep: seed-runs per core-hour of an "
                        "experiment-4 arm, single-run trainer against seed batches (--batch-sizes), and each against "
-                       "the runs' multiply floor")
+                       "the runs' multiply floor; notebooks: each notebook's wall time and kernel memory, smoke and "
+                       "full mode, into data/course/costs.json (COURSE.md's lab times)")
     bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
                        help="train/learn: MADDPG preset (default: %(default)s)")
     bench.add_argument("--episodes", type=positive_int, default=None,
@@ -78,6 +79,8 @@ def add_bench_command(commands) -> None:
     bench.add_argument("--view-radius", type=view_radius, default="0.5", help="learn: view radius, or none (default: %(default)s)")
     bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
+    bench.add_argument("--modes", nargs="+", choices=["smoke", "full"], default=["smoke", "full"],
+                       help="notebooks: the modes to run each notebook in (default: smoke full)")
     bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
                        help="seed of the random actions and resets (default 0)")
 
@@ -179,8 +182,13 @@ def add_grade_command(commands) -> None:
         description="SUBMISSIONS holds one folder per student with their notebooks (SUBMISSIONS/<student>/*.ipynb). "
         "Each student's notebooks are autograded by nbgrader in a process of their own (an empty home, limits on "
         "CPU time, memory and file size, a timeout), in smoke mode; then feedback, and OUT/grades.csv: one row "
-        "per student, one column per exercise.")
-    grade.add_argument("submissions", metavar="SUBMISSIONS", help="folder of submissions: SUBMISSIONS/<student>/*.ipynb")
+        "per student, one column per exercise and written question. Written answers are graded by a person in "
+        "nbgrader's formgrader (run `nbgrader formgrader` in OUT); then `grade --tabulate --out OUT` writes "
+        "grades.csv again with their points.")
+    grade.add_argument("submissions", metavar="SUBMISSIONS", nargs="?",
+                       help="folder of submissions: SUBMISSIONS/<student>/*.ipynb (not with --tabulate)")
+    grade.add_argument("--tabulate", action="store_true",
+                       help="only write OUT/grades.csv again from its gradebook (after written answers were graded)")
     grade.add_argument("--out", required=True, help="the grading folder to write (new, or one `grade` made)")
     grade.add_argument("--cell-timeout", type=positive_int, default=None,
                        help="seconds a cell may run (default: igx_lite.course.grading.CELL_TIMEOUT)")
@@ -189,7 +197,14 @@ def add_grade_command(commands) -> None:
 def grade_command(args: argparse.Namespace) -> int:
     from igx_lite.course import grading
 
-    grading.grade(args.submissions, args.out, cell_timeout=args.cell_timeout or grading.CELL_TIMEOUT)
+    if args.tabulate:
+        if args.submissions:
+            raise FileError("grade --tabulate reads the gradebook of --out only: give no SUBMISSIONS folder")
+        print(f"grades: {grading.tabulate(args.out)}")
+    elif not args.submissions:
+        raise FileError("grade needs the folder of submissions (SUBMISSIONS/<student>/*.ipynb), or --tabulate")
+    else:
+        grading.grade(args.submissions, args.out, cell_timeout=args.cell_timeout or grading.CELL_TIMEOUT)
     return 0
 
 
@@ -292,6 +307,11 @@ def bench_command(args: argparse.Namespace) -> int:
         config = arm_config(arm, 0, episodes=args.episodes or 100)
         print(bench.format_sweep_result(bench.bench_sweep(config, batch_sizes=tuple(args.batch_sizes), threads=args.threads),
                                         name=f"experiment 4's {arm.label} arm"))
+    elif args.what == "notebooks":
+        from igx_lite.course.costs import measure
+        from igx_lite.course.editions import notebooks_folder
+
+        measure(sorted(notebooks_folder().glob("*.ipynb")), modes=tuple(args.modes))
     elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":

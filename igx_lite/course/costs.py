@@ -1,0 +1,113 @@
+"""What each notebook costs to run: wall time and the kernel's peak memory, in smoke mode (``IGX_SMOKE=1``,
+as the tests run it) and in full mode (as committed), measured by executing it with nbconvert on this
+machine (``python -m igx_lite bench notebooks``). ``COURSE.md``'s table of lab times is computed from the
+record (:mod:`igx_lite.course.schedule`, by ``make readme``).
+
+The kernel's memory is its resident set, sampled every ``SAMPLE_SECONDS`` while the notebook runs (the
+kernel and any process it starts, summed): a peak between two samples can be missed, so the figure is a
+lower bound, close to the truth for the notebooks' long-lived arrays and networks."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import psutil
+
+from igx_lite.lab.files import shown, write_record
+from igx_lite.lab.provenance import provenance
+
+MODES = {"smoke": {"IGX_SMOKE": "1"}, "full": {}}
+"""Each mode's environment beside the user's (full mode: ``IGX_SMOKE`` removed)."""
+SAMPLE_SECONDS = 0.2
+RECORD = Path("data") / "course" / "costs.json"
+"""Where the measurement is kept, relative to the repository."""
+
+
+def tree_rss(process: psutil.Process) -> int:
+    """Resident bytes of ``process`` and every process below it (0 for those that ended meanwhile)."""
+    total = 0
+    for p in [process, *process.children(recursive=True)]:
+        try:
+            total += p.memory_info().rss
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            pass
+    return total
+
+
+def run_notebook(notebook: Path, mode: str, timeout: int = 1800) -> dict:
+    """Execute ``notebook`` top to bottom in ``mode`` (into a scratch copy: the committed file is not touched);
+    returns its wall seconds and the kernel's peak resident memory in MB. Raises if a cell fails."""
+    env = {k: v for k, v in os.environ.items() if k not in ("IGX_SMOKE", "MPLBACKEND")}
+    env.update(MODES[mode])
+    with tempfile.TemporaryDirectory(prefix="igx_costs_") as scratch:
+        env.setdefault("IGX_RUNS", str(Path(scratch) / "runs"))
+        command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
+                   f"--ExecutePreprocessor.timeout={timeout}", "--output-dir", scratch, str(notebook.resolve())]
+        start, peak = time.perf_counter(), 0
+        proc = subprocess.Popen(command, cwd=notebook.resolve().parent, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        parent = psutil.Process(proc.pid)
+        while proc.poll() is None:
+            kernels = [c for c in parent.children(recursive=True) if "ipykernel" in " ".join(_cmdline(c))]
+            peak = max([peak, *(tree_rss(k) for k in kernels)])
+            time.sleep(SAMPLE_SECONDS)
+        out, err = proc.communicate()
+        seconds = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"{notebook.name} failed in {mode} mode:\n{err[-3000:]}")
+    return {"seconds": round(seconds, 1), "peak_kernel_mb": round(peak / 2**20)}
+
+
+def _cmdline(process: psutil.Process) -> list[str]:
+    try:
+        return process.cmdline()
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
+        return []
+
+
+def measure(notebooks: list[Path], modes=tuple(MODES), out: Path | None = None, progress: bool = True) -> dict:
+    """Run every notebook in every mode; write the record to ``out`` (default: the repository's ``RECORD``)."""
+    from tqdm.auto import tqdm
+
+    from igx_lite.lab.files import repository_root
+
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        raise ValueError(f"unknown mode(s) {unknown}: expected some of {list(MODES)}")
+    costs: dict = {}
+    jobs = [(nb, mode) for nb in notebooks for mode in modes]
+    for notebook, mode in tqdm(jobs, desc="notebooks", unit="run", disable=not progress):
+        costs.setdefault(notebook.name, {})[mode] = run_notebook(notebook, mode)
+    record = {"what": "each notebook executed top to bottom with nbconvert, one at a time: wall seconds (the kernel's "
+                      "start included) and the kernel's peak resident memory",
+              "costs": costs,
+              "provenance": provenance(["python", "-m", "igx_lite", "bench", "notebooks", "--modes", *modes])}
+    path = out or repository_root() / RECORD
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_record(path, record)
+    print(format_costs(record))
+    print(f"wrote {shown(path)}")
+    return record
+
+
+def format_costs(record: dict) -> str:
+    """The record as a Markdown table: a row per notebook, wall time and peak memory in each mode."""
+    modes = [m for m in MODES if any(m in c for c in record["costs"].values())]
+    head = "| notebook | " + " | ".join(f"{m}: time | {m}: peak memory" for m in modes) + " |"
+    lines = [head, "|" + "---|" * (1 + 2 * len(modes))]
+    for name, cost in record["costs"].items():
+        cells = []
+        for m in modes:
+            c = cost.get(m)
+            cells += [minutes(c["seconds"]), f"{c['peak_kernel_mb']} MB"] if c else ["", ""]
+        lines.append(f"| {name.removesuffix('.ipynb')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def minutes(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
