@@ -170,6 +170,22 @@ class ICM:
         """r^ir = eta * 1/2 ||x' - x||^2 for a batch: obs (B, A, D), actions (B, A) -> (B, A)."""
         return self._reward(self._errors(obs, actions, next_obs)[0])
 
+    def _losses(self, forward_error: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor):
+        """Per agent (A,): the loss (1 - beta) L_I + beta L_F, L_F, L_I; and log p(a_t) (A, B), log p (A, B, n)."""
+        forward_loss = forward_error.mean(dim=1)  # (A,): L_F, the batch's mean of 1/2 ||x' - x||^2
+        # Cross-entropy by hand (torch's is twice as slow over 5 classes): -log softmax(logits)[a].
+        log_probs = logits - logits.logsumexp(dim=2, keepdim=True)  # (A, B, n)
+        picked = log_probs.gather(2, actions.T.unsqueeze(2)).squeeze(2)  # (A, B): log p(a_t)
+        inverse_loss = -picked.mean(dim=1)  # (A,): L_I
+        loss = (1 - self.config.beta) * inverse_loss + self.config.beta * forward_loss
+        return loss, forward_loss, inverse_loss, picked, log_probs
+
+    def loss(self, obs, actions, next_obs) -> torch.Tensor:
+        """Each agent's module loss on a batch, (1 - beta) L_I + beta L_F: obs (B, A, D), actions (B, A) -> (A,),
+        with its gradient (what :meth:`step` descends)."""
+        forward_error, logits = self._errors(obs, actions, next_obs)
+        return self._losses(forward_error, logits, actions)[0]
+
     def step(self, obs, actions, next_obs) -> tuple[torch.Tensor, dict[str, np.ndarray]]:
         """The batch's intrinsic rewards (B, A) before learning, then one gradient step of every module.
 
@@ -178,12 +194,7 @@ class ICM:
         """
         forward_error, logits = self._errors(obs, actions, next_obs)
         reward = self._reward(forward_error, learn=True)
-        forward_loss = forward_error.mean(dim=1)  # (A,)
-        # Cross-entropy by hand (torch's is twice as slow over 5 classes): -log softmax(logits)[a].
-        log_probs = logits - logits.logsumexp(dim=2, keepdim=True)  # (A, B, n)
-        picked = log_probs.gather(2, actions.T.unsqueeze(2)).squeeze(2)  # (A, B): log p(a_t)
-        inverse_loss = -picked.mean(dim=1)  # (A,)
-        loss = (1 - self.config.beta) * inverse_loss + self.config.beta * forward_loss
+        loss, forward_loss, inverse_loss, picked, log_probs = self._losses(forward_error, logits, actions)
         if not torch.isfinite(loss).all():
             raise NonFiniteError("the curiosity module's loss is not finite; lower ICMConfig.lr")
         self.optim.zero_grad(set_to_none=False)

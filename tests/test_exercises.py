@@ -1,5 +1,5 @@
-"""The exercise checks of notebooks 01-03 and 07: each accepts the instructor edition's solution (run from the
-notebooks' solution cells) and names typical mistakes."""
+"""The exercise checks of notebooks 01-04 and 07 (notebook 00's: tests/test_game_exercises.py): each accepts the
+instructor edition's solution (run from the notebooks' solution cells) and names typical mistakes."""
 
 import copy
 
@@ -28,6 +28,7 @@ def fails(check, wrong, *phrases):
     (exercises.check_critic_loss, solutions.critic_loss),
     (exercises.check_actor_loss, solutions.actor_loss),
     (exercises.check_intrinsic_reward, solutions.intrinsic_reward),
+    (exercises.check_icm_loss, solutions.icm_loss),
     (exercises.check_selection_weights, solutions.selection_weights),
     (exercises.check_explore_phase, solutions.explore_phase),
 ])
@@ -259,6 +260,8 @@ def test_a_default_written_in_as_a_number_fails_on_the_second_configuration():
     (exercises.check_critic_loss, lambda learner, o, a, y: learner.critic_loss(o, a, y), "MADDPG.critic_loss"),
     (exercises.check_actor_loss, lambda learner, o, a: learner.actor_loss(o, a), "MADDPG.actor_loss"),
     (exercises.check_intrinsic_reward, lambda icm, o, a, n: icm.intrinsic_reward(o, a, n), "ICM.intrinsic_reward"),
+    (exercises.check_icm_loss, lambda icm, o, a, n: icm.loss(o, a, n), "ICM.loss"),
+    (exercises.check_icm_loss, lambda icm, o, a, n: icm.step(o, a, n)[0].sum(0), "ICM.step"),
     (exercises.check_selection_weights, lambda archive, power: archive.weights(power), "Archive.weights"),
     (exercises.check_explore_phase, lambda explorer, buffer, episode: explorer.explore(buffer, episode),
      "GoExplore.explore"),
@@ -272,6 +275,7 @@ def test_the_librarys_own_answer_refuses_to_run_inside_its_check(check, shortcut
     (exercises.check_critic_loss, lambda learner, o, a, y: MADDPG.critic_loss(learner, o, a, y), "MADDPG.critic_loss"),
     (exercises.check_actor_loss, lambda learner, o, a: MADDPG.actor_loss(learner, o, a), "MADDPG.actor_loss"),
     (exercises.check_intrinsic_reward, lambda icm, o, a, n: ICM.intrinsic_reward(icm, o, a, n), "ICM.intrinsic_reward"),
+    (exercises.check_icm_loss, lambda icm, o, a, n: ICM.loss(icm, o, a, n), "ICM.loss"),
     (exercises.check_selection_weights, lambda archive, power: Archive.weights(archive, power), "Archive.weights"),
     (exercises.check_explore_phase, lambda explorer, buffer, episode: GoExplore.explore(explorer, buffer, episode),
      "GoExplore.explore"),
@@ -448,3 +452,48 @@ def test_the_notebook_04_check_accepts_the_solution_and_names_the_usual_mistakes
     fails(check, normal, "wrong value for experiment 1's prey", "the normal approximation")
     fails(check, written_in, "5 and 3 seeds, alpha 0.01", "alpha or power written in")
     fails(check, shortcut, "write it yourself")
+
+
+# -- the curiosity module's loss (notebook 02, exercise 4.1) -------------------------------------
+def _icm_parts(icm, obs, actions, next_obs):
+    """Per agent (A,): L_I, L_F with the padding masked, L_F over the padding too, and L_I from the raw logit."""
+    o, o_next = obs.transpose(0, 1), next_obs.transpose(0, 1)
+    phi, phi_next = icm.encode(o), icm.encode(o_next)
+    error = icm.predict_next(phi, actions.T) - o_next
+    logits = icm.predict_action(phi, phi_next)
+    picked = logits.gather(2, actions.T.unsqueeze(2)).squeeze(2)
+    inverse = (logits.logsumexp(2) - picked).mean(1)
+    return inverse, 0.5 * (error * icm.mask).pow(2).sum(2).mean(1), 0.5 * error.pow(2).sum(2).mean(1), -picked.mean(1)
+
+
+@pytest.mark.parametrize("wrong, cause", [
+    (lambda icm, *b: (lambda i, f, p, r: icm.config.beta * i + (1 - icm.config.beta) * f)(*_icm_parts(icm, *b)),
+     "the weights are swapped"),
+    (lambda icm, *b: (lambda i, f, p, r: i + f)(*_icm_parts(icm, *b)), "without their weights"),
+    (lambda icm, *b: (lambda i, f, p, r: (1 - icm.config.beta) * i + icm.config.beta * p)(*_icm_parts(icm, *b)),
+     "includes the padding"),
+    (lambda icm, *b: (lambda i, f, p, r: (1 - icm.config.beta) * r + icm.config.beta * f)(*_icm_parts(icm, *b)),
+     "takes the logit itself"),
+    (lambda icm, o, a, n: o.shape[0] * solutions.icm_loss(icm, o, a, n), "summed over the batch"),
+])
+def test_the_usual_mistakes_in_the_icm_loss_are_named(wrong, cause):
+    fails(exercises.check_icm_loss, wrong, "wrong value", cause)
+
+
+def test_an_icm_loss_without_gradient_or_with_a_detached_encoder_is_named():
+    fails(exercises.check_icm_loss, lambda icm, o, a, n: solutions.icm_loss(icm, o, a, n).detach(), "no gradient")
+
+    def frozen_encoder(icm, obs, actions, next_obs):  # phi detached: the encoder learns nothing
+        encode = icm.encode
+        icm.encode = lambda x: encode(x).detach()
+        return solutions.icm_loss(icm, obs, actions, next_obs)
+
+    fails(exercises.check_icm_loss, frozen_encoder, "sends no gradient into its encoder")
+
+
+def test_a_beta_written_in_fails_on_the_second_configuration():
+    def fixed_beta(icm, o, a, n):
+        i, f, _, _ = _icm_parts(icm, o, a, n)
+        return 0.8 * i + 0.2 * f
+
+    fails(exercises.check_icm_loss, fixed_beta, "second configuration")

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import psutil
 
-from igx_lite.lab.files import shown, write_record
+from igx_lite.lab.files import read_json, shown, write_record
 from igx_lite.lab.provenance import provenance
 
 MODES = {"smoke": {"IGX_SMOKE": "1"}, "full": {}}
@@ -70,8 +70,11 @@ def _cmdline(process: psutil.Process) -> list[str]:
         return []
 
 
-def measure(notebooks: list[Path], modes=tuple(MODES), out: Path | None = None, progress: bool = True) -> dict:
-    """Run every notebook in every mode; write the record to ``out`` (default: the repository's ``RECORD``)."""
+def measure(notebooks: list[Path], modes=tuple(MODES), out: Path | None = None, progress: bool = True,
+            merge: bool = False) -> dict:
+    """Run every notebook in every mode; write the record to ``out`` (default: the repository's ``RECORD``). With
+    ``merge``, the notebooks measured replace their own entries in the record already there, which must come from
+    this same kind of machine; each entry keeps the commit and date it was measured at."""
     from tqdm.auto import tqdm
 
     from igx_lite.lab.files import repository_root
@@ -79,15 +82,29 @@ def measure(notebooks: list[Path], modes=tuple(MODES), out: Path | None = None, 
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         raise ValueError(f"unknown mode(s) {unknown}: expected some of {list(MODES)}")
+    path = out or repository_root() / RECORD
+    command = ["python", "-m", "igx_lite", "bench", "notebooks", "--modes", *modes]
+    if merge:
+        command += ["--only", *(nb.stem for nb in notebooks)]
+    prov = provenance(command)
     costs: dict = {}
+    if merge and path.exists():
+        old = read_json(path, dict, "delete it and measure every notebook again")
+        if old["provenance"]["machine"]["cpu"] != prov["machine"]["cpu"]:
+            raise ValueError(f"{shown(path)} was measured on {old['provenance']['machine']['cpu']}, this machine is "
+                             f"{prov['machine']['cpu']}: measure every notebook here instead (no --only)")
+        costs = old["costs"]
+        for entry in costs.values():  # entries of a whole measurement: its commit and date
+            entry.setdefault("measured", {"commit": old["provenance"]["commit"], "date": old["provenance"]["date"]})
     jobs = [(nb, mode) for nb in notebooks for mode in modes]
     for notebook, mode in tqdm(jobs, desc="notebooks", unit="run", disable=not progress):
-        costs.setdefault(notebook.name, {})[mode] = run_notebook(notebook, mode)
+        entry = costs.setdefault(notebook.name, {})
+        entry[mode] = run_notebook(notebook, mode)
+        entry["measured"] = {"commit": prov["commit"], "date": prov["date"]}
+    costs = {name: costs[name] for name in sorted(costs)}
     record = {"what": "each notebook executed top to bottom with nbconvert, one at a time: wall seconds (the kernel's "
                       "start included) and the kernel's peak resident memory",
-              "costs": costs,
-              "provenance": provenance(["python", "-m", "igx_lite", "bench", "notebooks", "--modes", *modes])}
-    path = out or repository_root() / RECORD
+              "costs": costs, "provenance": prov}
     path.parent.mkdir(parents=True, exist_ok=True)
     write_record(path, record)
     print(format_costs(record))

@@ -34,9 +34,10 @@ SECOND_BATCH = 17
 """Transitions in the second configuration's batch: a shape no default hides."""
 SECOND_MADDPG = MADDPGConfig(gamma=0.8, actor_logit_reg=4e-3)
 SECOND_ICM = ICMConfig(eta=0.3)
+SECOND_ICM_LOSS = ICMConfig(eta=0.3, beta=0.35)
 SECOND_GOEXPLORE = GoExploreConfig(explore_steps=7, selection_power=1.3)
 """Every check runs the student's function twice: on the defaults, then on these (other gamma, logit penalty,
-eta, selection power, phase length and batch size), so that a constant copied from the defaults fails."""
+eta, the ICM's beta, selection power, phase length and batch size), so that a constant copied from the defaults fails."""
 ATOL, RTOL = 1e-5, 1e-4
 """A value is right when |got - expected| <= ATOL + RTOL * max |expected|."""
 

@@ -29,9 +29,10 @@ import torch
 from torch import nn
 
 from igx_lite.course.exercise_tools import (ATOL, NAMES, NOT_WRITTEN, PHASES, RTOL, SECOND_BATCH, SECOND_GOEXPLORE,
-                                            SECOND_ICM, SECOND_MADDPG, CheckFailed, agents_reached, blocked, call, compare, correct,
-                                            expect_tensor, goexplore_fixture, grad_gap, grad_scale, icm_fixture,
-                                            maddpg_fixture, on_second, reach, with_generator)
+                                            SECOND_ICM, SECOND_ICM_LOSS, SECOND_MADDPG, CheckFailed, agents_reached,
+                                            blocked, call, compare, correct, expect_tensor, goexplore_fixture, grad_gap,
+                                            grad_scale, gradients, icm_fixture, maddpg_fixture, on_second, reach,
+                                            with_generator)
 from igx_lite.env import N_ACTIONS, GameState
 from igx_lite.goexplore import GoExplore
 from igx_lite.maddpg import MADDPG
@@ -244,6 +245,79 @@ def _intrinsic_reward(intrinsic_reward, fixture):
         ("the norm must be squared: eta * 1/2 ||x' - x||^2", eta * 0.5 * (2 * masked).sqrt()),
     ]
     compare(name, got, expected, ("transition", "agent"), hints)
+
+
+def check_icm_loss(icm_loss) -> bool:
+    """``icm_loss(icm, obs, actions, next_obs) -> (A,)``: each agent's (1 - beta) L_I + beta L_F, with gradient."""
+    return checked_twice("icm_loss", icm_loss, _icm_loss, icm_fixture,
+                         lambda: icm_fixture(SECOND_ICM_LOSS, SECOND_BATCH),
+                         f"beta {SECOND_ICM_LOSS.beta}, a batch of {SECOND_BATCH}",
+                         "the loss matches ICM.loss for all agents, and so does its gradient on the encoder, forward "
+                         "and inverse models, on the defaults and a second configuration")
+
+
+def _icm_loss(icm_loss, fixture):
+    name = "icm_loss"
+    icm, (obs, actions, next_obs) = fixture
+    mine = copy.deepcopy(icm)
+    for method in ("loss", "step", "_losses"):
+        blocked(mine, method, name)
+    got = call(name, icm_loss, mine, obs, actions, next_obs)
+    if got is NOT_WRITTEN:
+        return NOT_WRITTEN
+    expected = icm.loss(obs, actions, next_obs)
+    expect_tensor(name, got, expected.shape, "(n_agents,): one loss per agent's module")
+    beta = icm.config.beta
+    with torch.no_grad():
+        o, o_next = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (A, B, D)
+        phi, phi_next = icm.encode(o), icm.encode(o_next)
+        error = icm.predict_next(phi, actions.T) - o_next  # (A, B, D)
+        forward = 0.5 * (error * icm.mask).pow(2).sum(2).mean(1)  # (A,): L_F
+        padded = 0.5 * error.pow(2).sum(2).mean(1)
+        logits = icm.predict_action(phi, phi_next)  # (A, B, n)
+        picked_logit = logits.gather(2, actions.T.unsqueeze(2)).squeeze(2)  # (A, B)
+        inverse = (logits.logsumexp(2) - picked_logit).mean(1)  # (A,): L_I
+        B = obs.shape[0]
+    hints = [
+        ("the weights are swapped: (1 - beta) weighs the inverse loss, beta the forward loss",
+         beta * inverse + (1 - beta) * forward),
+        ("the two losses are added without their weights: (1 - beta) L_I + beta L_F", inverse + forward),
+        ("the forward error includes the padding: the prey's observation is shorter (multiply by icm.mask, or use "
+         "agent i's first obs_dims[i] entries)", (1 - beta) * inverse + beta * padded),
+        ("the losses are summed over the batch, not averaged", B * ((1 - beta) * inverse + beta * forward)),
+        ("the forward loss lacks its 1/2: L_F is the mean of 1/2 ||x' - x||^2", (1 - beta) * inverse + 2 * beta * forward),
+        ("the inverse loss takes the logit itself: the cross-entropy is -log softmax(logits)[a], the logit minus "
+         "logsumexp", (1 - beta) * (-picked_logit.mean(1)) + beta * forward),
+    ]
+    compare(name, got, expected, ("agent",), hints)
+    if not got.requires_grad:
+        raise CheckFailed(f"{name}: it carries no gradient: the module learns by descending this loss (no "
+                          "torch.no_grad() and no .detach() inside)")
+    # One backward pass each: the agents' modules are disjoint slices of stacked networks, so the gradient of the
+    # summed loss on agent i's slice is the gradient of agent i's own loss.
+    got_grads = _icm_gradients(mine, got.sum())
+    expected_grads = _icm_gradients(icm, expected.sum())
+    for net in ("encoder", "forward_model", "inverse_model"):
+        for i in range(icm.n_agents):
+            if all(float(g[i].abs().max()) == 0 for g in got_grads[net]):
+                raise CheckFailed(f"{name}: agent {i}'s loss sends no gradient into its {net}: was part of it computed "
+                                  "under torch.no_grad(), or detached?")
+            gap = grad_gap(got_grads[net], expected_grads[net], i)
+            if gap > ATOL + RTOL * grad_scale(expected_grads[net], i):
+                raise CheckFailed(f"{name}: the gradient of agent {i}'s loss on its {net} differs from ICM.loss's by "
+                                  f"up to {gap:.3g}, though the values match: is a part detached?")
+
+
+def _icm_gradients(icm, loss: torch.Tensor) -> dict[str, list[torch.Tensor]]:
+    """The gradient of ``loss`` on each of the module's three stacked networks, by name (grads cleared after)."""
+    nets = {net: getattr(icm, net) for net in ("encoder", "forward_model", "inverse_model")}
+    for module in nets.values():
+        module.zero_grad(set_to_none=True)
+    loss.backward()
+    found = {net: gradients(module.parameters()) for net, module in nets.items()}
+    for module in nets.values():
+        module.zero_grad(set_to_none=True)
+    return found
 
 
 # -- notebook 03: selection and the exploration phase ------------------------------------------

@@ -16,8 +16,9 @@ weights) gets the earlier one's reference, so one mistake costs one exercise. Th
 penalty, eta, selection power, phase length, batch size) are drawn from ``IGX_HIDDEN_SEED``, which the grader
 sets at random for each grading, so no file holds them. A cell that changes the checker's modules fails.
 
-Exercises rechecked here: those of notebooks 01-03 (the method). Those of notebooks 04 and 07 (statistics on the
-committed runs) are graded by their visible checks only.
+Exercises rechecked here: those of notebooks 00-03 (the game and the method; for notebook 00, other prey positions
+and another game: counts of predators and landmarks, a view radius). Those of notebooks 04 and 07 (statistics on
+the committed runs) are graded by their visible checks only.
 """
 
 from __future__ import annotations
@@ -39,7 +40,11 @@ DEPENDS = {"explore_phase": ("selection_weights",)}
 
 def recheck(notebook: str, grade_id: str) -> None:
     """Recheck exercise ``grade_id`` of ``notebook`` (its stem) from the submitted file in the working folder, in a
-    new process; raise :class:`CheckFailed` with its message if it fails there."""
+    new process; raise :class:`CheckFailed` with its message if it fails there. Outside a grading (``IGX_HIDDEN_SEED``
+    unset: the instructor edition read or tested) it only says when it runs."""
+    if SEED_VARIABLE not in os.environ:
+        print(f"{grade_id}: its hidden check runs when the notebook is graded (python -m igx_lite grade)")
+        return
     path = Path.cwd() / f"{notebook}.ipynb"
     if not path.exists():
         raise CheckFailed(f"hidden check of {grade_id}: {path.name} is not in the grading folder")
@@ -55,7 +60,8 @@ def recheck(notebook: str, grade_id: str) -> None:
 
 
 def hidden_configs(seed: int) -> dict:
-    """The configurations of the hidden rechecks, drawn from ``seed``: values no default and no visible check uses."""
+    """The configurations of the hidden rechecks, drawn from ``seed``: values no default and no visible check uses
+    (prey positions, a game, a batch size, and the method's configurations)."""
     import numpy as np
 
     from igx_lite.goexplore import GoExploreConfig
@@ -63,10 +69,16 @@ def hidden_configs(seed: int) -> dict:
     from igx_lite.maddpg import MADDPGConfig
 
     rng = np.random.default_rng([seed, 7])
+    from igx_lite.env import GameConfig
+
     return {
+        "positions": rng.uniform(-4.0, 4.0, (int(rng.integers(20, 80)), 2)),
+        "game": GameConfig(n_predators=int(rng.integers(2, 5)), n_landmarks=int(rng.integers(1, 5)),
+                           view_radius=float(rng.uniform(0.3, 1.2))),
         "batch": int(rng.integers(5, 15)),
         "maddpg": MADDPGConfig(gamma=float(rng.uniform(0.5, 0.75)), actor_logit_reg=float(rng.uniform(5e-3, 2e-2))),
         "icm": ICMConfig(eta=float(rng.uniform(0.5, 3.0))),
+        "icm_loss": ICMConfig(beta=float(rng.uniform(0.05, 0.5))),
         "goexplore": GoExploreConfig(explore_steps=int(rng.integers(3, 6)), selection_power=float(rng.uniform(1.5, 3.0))),
     }
 
@@ -76,7 +88,7 @@ def run_cell(path: Path, grade_id: str) -> str:
     configurations; returns the line that says it passed, raises CheckFailed otherwise."""
     import nbformat
 
-    from igx_lite.course import exercise_tools, exercises
+    from igx_lite.course import exercise_tools, exercises, game_exercises
     from igx_lite.course.editions import instructor_solutions
     from igx_lite.course.exercise_tools import goexplore_fixture, icm_fixture, maddpg_fixture
 
@@ -90,18 +102,22 @@ def run_cell(path: Path, grade_id: str) -> str:
     namespace = {"__name__": f"submission_{grade_id}"}
     for name in DEPENDS.get(grade_id, ()):
         namespace[name] = getattr(references, name)
-    before = {m.__name__: dict(vars(m)) for m in (exercises, exercise_tools)}
+    checkers = (exercises, exercise_tools, game_exercises)
+    before = {m.__name__: dict(vars(m)) for m in checkers}
     exec(compile(cells[0].source, f"<{path.name}: {grade_id}>", "exec"), namespace)
     for name in DEPENDS.get(grade_id, ()):
         namespace[name] = getattr(references, name)  # the reference, even if the cell redefined it
-    if {m.__name__: dict(vars(m)) for m in (exercises, exercise_tools)} != before:
+    if {m.__name__: dict(vars(m)) for m in checkers} != before:
         raise CheckFailed(f"{grade_id}: the exercise cell changes the checker's modules; write only the exercise")
     b, m = config["batch"], config["maddpg"]
     runs = {
+        "boundary_penalties": [(game_exercises._boundary_penalties, "boundary_penalties", lambda: config["positions"])],
+        "observe_agent": [(game_exercises._observe_agent, "observe_agent", lambda: config["game"])],
         "critic_target_and_loss": [(exercises._critic_target, "critic_target", lambda: maddpg_fixture(m, b)),
                                    (exercises._critic_loss, "critic_loss", lambda: maddpg_fixture(m, b))],
         "actor_loss": [(exercises._actor_loss, "actor_loss", lambda: maddpg_fixture(m, b))],
         "intrinsic_reward": [(exercises._intrinsic_reward, "intrinsic_reward", lambda: icm_fixture(config["icm"], b))],
+        "icm_loss": [(exercises._icm_loss, "icm_loss", lambda: icm_fixture(config["icm_loss"], b))],
         "selection_weights": [(exercises._selection_weights, "selection_weights",
                                lambda: goexplore_fixture(config["goexplore"]))],
         "explore_phase": [(exercises._explore_phase, "explore_phase", lambda: goexplore_fixture(config["goexplore"]))],

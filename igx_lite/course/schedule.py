@@ -5,6 +5,7 @@ questions, points, read from the notebooks' nbgrader metadata) and what it costs
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import nbformat
@@ -66,11 +67,12 @@ def course_block(notebooks: str | Path = "notebooks", data: str | Path = "data")
     full_s = sum(r["full"]["seconds"] for r in rows if r["full"])
     lines.append(f"| | all | | {total['checks']} ({total['check_points']:g}) | {total['questions']} "
                  f"({total['question_points']:g}) | {minutes(full_s)} | | |")
-    return ("Points are read from the notebooks' nbgrader metadata; times and memory were measured by "
-            f"`{p['command']}` on {p['machine']['cpu']} ({p['machine']['cores']} cores, {p['date'][:10]}, commit "
-            f"{p['commit'][:7]}), one notebook at a time with nothing else running (`data/course/costs.json`). "
-            "A full run is what a student who runs every cell waits for; the smoke run is the tests' tiny version.\n\n"
-            + "\n".join(lines))
+    return (textwrap.fill("Points are read from the notebooks' nbgrader metadata; times and memory were measured by "
+            f"`python -m igx_lite bench notebooks` on {p['machine']['cpu']} ({p['machine']['cores']} cores), one notebook "
+            "at a time with nothing else running (`data/course/costs.json`, where each entry names the commit and date "
+            "it was measured at). A full run is what a student who runs every cell waits for; the smoke run is the "
+            "tests' tiny version.", width=116, break_on_hyphens=False, break_long_words=False)
+            + "\n\n" + "\n".join(lines))
 
 
 def write_course_block(page: str | Path = "COURSE.md", notebooks: str | Path = "notebooks",

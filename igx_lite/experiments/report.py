@@ -22,6 +22,7 @@ from igx_lite.experiments.sweeps import load_results
 from igx_lite.experiments.tables import group_results
 from igx_lite.experiments.verdicts import Verdicts
 from igx_lite.lab.files import read_json
+from igx_lite.lab.provenance import typed_command
 from igx_lite.lab.run_folder import RunFolderError, load_model
 from igx_lite.lab.sweep import RunSpec
 from igx_lite.viz.palette import method_color
@@ -47,7 +48,7 @@ def provenance_of(summaries: list[dict]) -> dict:
     """Machines, commands, commits and the span of dates of a list of run summaries."""
     provs = [s["provenance"] for s in summaries]
     return {"machine": "; ".join(sorted({f"{p['machine']['cpu']} ({p['machine']['cores']} cores)" for p in provs})),
-            "command": "; ".join(sorted({p["command"] for p in provs})),
+            "command": "; ".join(sorted({typed_command(p["command"]) for p in provs})),
             "commit": "; ".join(sorted({p["commit"] for p in provs})),
             "dates": f"{min(p['date'] for p in provs)} .. {max(p['date'] for p in provs)}"}
 

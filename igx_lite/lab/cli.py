@@ -81,6 +81,8 @@ def add_bench_command(commands) -> None:
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
     bench.add_argument("--modes", nargs="+", choices=["smoke", "full"], default=["smoke", "full"],
                        help="notebooks: the modes to run each notebook in (default: smoke full)")
+    bench.add_argument("--only", nargs="+", metavar="NOTEBOOK", default=None,
+                       help="notebooks: measure only these (e.g. 00_the_game) and keep the others' entries")
     bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
                        help="seed of the random actions and resets (default 0)")
 
@@ -311,7 +313,12 @@ def bench_command(args: argparse.Namespace) -> int:
         from igx_lite.course.costs import measure
         from igx_lite.course.editions import notebooks_folder
 
-        measure(sorted(notebooks_folder().glob("*.ipynb")), modes=tuple(args.modes))
+        every = sorted(notebooks_folder().glob("*.ipynb"))
+        chosen = [p for p in every if args.only is None or p.stem in args.only or p.name in args.only]
+        unknown = sorted(set(args.only or ()) - {p.stem for p in every} - {p.name for p in every})
+        if unknown:
+            raise ConfigError(f"--only {' '.join(unknown)}: no such notebook (they are {', '.join(p.stem for p in every)})")
+        measure(chosen, modes=tuple(args.modes), merge=args.only is not None)
     elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":
