@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # edition (solutions in the exercise cells); `make student` writes the student edition into $(STUDENT).
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast notebooks readme lab student grade reproduce bench clean
+.PHONY: venv test test-fast notebooks readme lab student grade site reproduce bench clean
 STUDENT ?= student
 
 venv: $(STAMP)
@@ -56,6 +56,11 @@ GRADING ?= grading
 grade: $(STAMP)
 	@test -n "$(SUBMISSIONS)" || { echo "make grade SUBMISSIONS=folder (one folder per student, holding notebooks)"; exit 2; }
 	$(BIN)/python -m igx_lite grade "$(SUBMISSIONS)" --out $(GRADING)
+
+# The course's website from the committed notebooks and docs/ (Sphinx, MyST-NB, Furo; offline): open site/index.html.
+SITE ?= site
+site: $(STAMP)
+	$(BIN)/python -m igx_lite site --out $(SITE)
 
 reproduce: $(STAMP)
 	$(BIN)/python -m igx_lite reproduce

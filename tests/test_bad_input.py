@@ -420,9 +420,11 @@ def test_ctrl_c_during_training_says_in_one_line_how_to_go_on_and_the_run_resume
     deadline = time.monotonic() + 120
     while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
+    waited = 120 - (deadline - time.monotonic())
+    assert process.poll() is None, f"the run ended (code {process.returncode}) before the signal, {waited:.1f} s in"
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
+    assert process.returncode == 130, f"code {process.returncode}, signalled {waited:.1f} s in; stderr: {err!r}"
     assert "Traceback" not in err and err.strip().splitlines()[-1].endswith("with --resume to go on exactly from the "
                                                                              "latest checkpoint"), err
     assert (out / "checkpoint.pt").exists()

@@ -497,3 +497,146 @@ def test_a_beta_written_in_fails_on_the_second_configuration():
         return 0.8 * i + 0.2 * f
 
     fails(exercises.check_icm_loss, fixed_beta, "second configuration")
+
+
+# -- notebooks 04-08: numbers read from the committed runs ------------------------------------
+def _stub(*args):
+    raise NotImplementedError
+
+
+def _scipy_t(values, confidence, quantile, ddof=1):
+    x = np.asarray(values, dtype=float)
+    half = quantile * x.std(ddof=ddof) / np.sqrt(len(x))
+    return x.mean() - half, x.mean() + half
+
+
+def _updates(episodes, steps, explore_steps, update_every, warmup, phases_count=False, warmup_shift=0):
+    clock = stored = count = 0
+    for _ in range(episodes):
+        for _ in range(steps + (explore_steps if phases_count else 0)):
+            clock, stored = clock + 1, stored + 1
+            count += stored >= warmup + warmup_shift and clock % update_every == 0
+        stored += 0 if phases_count else explore_steps
+    return count
+
+
+def _welch_parts(a, b):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    return a.mean() - b.mean(), np.sqrt(va + vb), (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+
+
+def _phase_everyone(summaries):
+    phases = [s["exploration"]["explore"] for s in summaries]
+    return {"transitions": np.mean([s["explore_steps"] for s in summaries]),
+            "inside": np.mean([np.mean(list(p["inside"].values())) for p in phases]),
+            "contacts_per_1000": np.mean([p["contacts_per_1000"] for p in phases])}
+
+
+def _library_t(values, confidence):
+    from igx_lite.experiments.statistics import t_interval  # imported before the check: still refused
+
+    return t_interval(values, confidence)
+
+
+READ_MISTAKES = {
+    "t_interval": [
+        (lambda v, c: _scipy_t(v, c, stats_ppf("norm", (1 + c) / 2)), ("wrong value for experiment 1's", "normal quantile")),
+        (lambda v, c: _scipy_t(v, c, stats_ppf("t", (1 + c) / 2, len(v) - 1), ddof=0), ("ddof=0",)),
+        (lambda v, c: _scipy_t(v, c, stats_ppf("t", c, len(v) - 1)), ("one-sided",)),
+        (lambda v, c: _scipy_t(v, 0.95, stats_ppf("t", 0.975, len(v) - 1)), ("confidence 0.9", "written in as 95%")),
+        (_library_t, ("it calls igx_lite.experiments.statistics.t_interval",)),
+    ],
+    "count_updates": [
+        (lambda *a: _updates(*a, phases_count=True), ("long_igx", "counted in the cadence")),
+        (lambda e, s, x, u, w: e * s // u, ("the warm-up is left out",)),
+        (lambda e, s, x, u, w: _updates(e, s, 0, u, w), ("phases' transitions fill the buffer too",)),
+        (lambda *a: _updates(*a, warmup_shift=1), ("off by one",)),
+        (lambda e, s, x, u, w: _updates(e, s, x, 100, w), ("second configuration (the per-step regime",)),
+    ],
+    "return_split": [
+        (lambda prey, pred: (pred / 30, -(prey + pred)), ("not the team's by 30",)),
+        (lambda prey, pred: (pred / 10, prey + pred), ("the penalty's sign",)),
+        (lambda prey, pred: (pred / 10, -prey), ("it also pays 10 per contact",)),
+        (lambda prey, pred: pred / 10, ("wrong type", "2 finite numbers")),
+    ],
+    "buffer_share": [
+        (lambda s: s["explore_steps"] / s["env_steps"], ("the policy's steps only",)),
+        (lambda s: (lambda p: p / (s["env_steps"] + p))(s["episodes"] * s["config"]["goexplore"]["explore_steps"]),
+         ("second configuration (experiment 5's runs", "end early")),
+    ],
+    "min_rank_p": [
+        (lambda a, b: 1 / __import__("math").comb(a + b, a), ("one-sided",)),
+        (lambda a, b: min(1.0, 2 / (a * b)), ("not n_a * n_b",)),
+        (lambda a, b: min(1.0, 2 / __import__("math").perm(a + b, a)), ("permutations",)),
+    ],
+    "probability_of_improvement": [
+        (lambda x, y: float((np.asarray(x)[:, None] > np.asarray(y)[None, :]).mean()), ("ties are left out",)),
+        (lambda x, y: float((np.asarray(x)[:, None] >= np.asarray(y)[None, :]).mean()), ("ties count in full",)),
+        (lambda x, y: float(np.mean(np.asarray(x) > np.asarray(y))) + float(np.mean(np.asarray(x) == np.asarray(y))) / 2,
+         ("seed k with seed k",)),
+    ],
+    "phase_data": [
+        (_phase_everyone, ("the prey is in the inside share",)),
+        (lambda s: {"transitions": 0.0}, ("expected a dict with the keys",)),
+    ],
+    "welch_interval": [
+        (lambda a, b, c: (lambda d, se, df: (d - stats_ppf("t", (1 + c) / 2, len(a) + len(b) - 2) * se,
+                                             d + stats_ppf("t", (1 + c) / 2, len(a) + len(b) - 2) * se))(*_welch_parts(a, b)),
+         ("n_a + n_b - 2",)),
+        (lambda a, b, c: (lambda d, se, df: (-d - stats_ppf("t", (1 + c) / 2, df) * se,
+                                             -d + stats_ppf("t", (1 + c) / 2, df) * se))(*_welch_parts(a, b)),
+         ("mean(b) - mean(a)",)),
+        (lambda a, b, c: (lambda d, se, df: (d - stats_ppf("norm", (1 + c) / 2) * se,
+                                             d + stats_ppf("norm", (1 + c) / 2) * se))(*_welch_parts(a, b)),
+         ("normal quantile",)),
+    ],
+}
+
+
+def stats_ppf(distribution, q, *df):
+    from scipy import stats
+
+    return getattr(stats, distribution).ppf(q, *df)
+
+
+@pytest.mark.parametrize("name", sorted(READ_MISTAKES))
+def test_each_reading_check_accepts_the_solution_and_names_the_usual_mistakes(name, capsys):
+    check = getattr(reading, f"check_{name}")
+    assert check(getattr(solutions, name), DATA) is True
+    assert "This is the instructor edition's solution" in capsys.readouterr().out
+    fails(lambda f: check(f, DATA), _stub, f"{name}: not written yet")
+    for wrong, phrases in READ_MISTAKES[name]:
+        fails(lambda f: check(f, DATA), wrong, *phrases)
+
+
+@pytest.mark.parametrize("name", sorted(reading.DRAWN))
+def test_each_reading_exercise_is_checked_again_on_drawn_data(name):
+    """The hidden cases: drawn from the seed (the same seed, the same cases), the solution passes, a stub does not."""
+    draw = reading.DRAWN[name][0]
+    first, again = draw(np.random.default_rng(5)), draw(np.random.default_rng(5))
+    assert repr(first) == repr(again) and repr(first) != repr(draw(np.random.default_rng(6)))
+    reading.recheck_drawn(name, getattr(solutions, name), 5)
+    with pytest.raises(AssertionError, match="not written yet"):
+        reading.recheck_drawn(name, _stub, 5)
+
+
+def test_the_smallest_rank_p_is_scipys_exact_mann_whitney_at_perfect_separation():
+    from scipy import stats
+
+    for n_a, n_b in [(2, 2), (3, 3), (5, 3), (5, 5), (4, 7), (8, 6)]:
+        exact = stats.mannwhitneyu(np.arange(n_a) + 100.0, np.arange(n_b), method="exact").pvalue
+        assert np.isclose(reading._smallest_rank_p(n_a, n_b), exact, rtol=1e-12)
+
+
+def test_the_replayed_update_count_is_the_trainers_in_every_committed_run_with_full_phases():
+    import json
+
+    checked = 0
+    for path in DATA.glob("*/*/seed_*/summary.json"):
+        summary = json.loads(path.read_text())
+        budget = reading._budget(summary) if "updates" in summary and "config" in summary else None
+        if budget is not None:
+            assert reading.simulated_updates(*budget) == summary["updates"], path
+            checked += 1
+    assert checked > 300

@@ -50,7 +50,8 @@ def test_a_smoke_sweep_of_experiment_5_from_the_command_line_writes_its_runs_tab
     assert sorted(p.name for p in (tmp_path / "exp5").iterdir()) == sorted(
         [a.folder for a in exp5.ARMS] + [".lock", "results.json", "results.md"])
     text = (tmp_path / "exp5" / "results.md").read_text()
-    assert text.startswith("exp5: ") and "primary: Go-Explore (live) vs Matched continuation" in text
+    assert text.startswith("exp5: ") and "primary: Go-Explore (live) vs End-state continuation" in text  # as shown
+    assert "Matched continuation" not in text  # results.json keeps the registered label, the table shows LABELS
     reading = exp5.exp5_reading(stored, tmp_path).splitlines()
     assert reading[0].startswith("1. Primary, Go-Explore (live) minus End-state continuation")  # exp5.LABELS
     assert [line[:3] for line in reading if line[:1].isdigit()] == ["1. ", "2. ", "3. ", "4. ", "5. "]

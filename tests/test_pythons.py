@@ -2,14 +2,21 @@
 so does the kit's own ``pyproject.toml``. Debian 12's ``python3`` is 3.11.2, older than some releases require."""
 
 import re
+import sysconfig
 import tomllib
-from importlib.metadata import distributions
+from importlib import metadata
 from pathlib import Path
 
 from packaging.specifiers import SpecifierSet
 from packaging.version import Version
 
 ROOT = Path(__file__).resolve().parent.parent
+def distributions():
+    """The distributions installed in the environment's own site-packages: not the copies a package vendors, which
+    join ``sys.path`` once it is imported (setuptools puts its own packaging and platformdirs there)."""
+    return metadata.distributions(path=sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}))
+
+
 PROMISED = ("3.11.0", "3.11.2", "3.12.0", "3.13.0")
 """The oldest release of each minor version the README names (and Debian 12's 3.11.2)."""
 

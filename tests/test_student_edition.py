@@ -22,8 +22,7 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
     out, written = student
     assert sorted(p.name for p in written) == sorted(p.name for p in INSTRUCTOR.glob("*.ipynb"))
     exercises = editions.exercise_notebooks()
-    assert [p.name for p in exercises] == ["00_the_game.ipynb", "01_maddpg.ipynb", "02_curiosity.ipynb",
-                                           "03_go_explore.ipynb", "04_experiment1.ipynb", "07_experiment4.ipynb"]
+    assert [p.name for p in exercises] == [p.name for p in sorted(INSTRUCTOR.glob("0[0-8]_*.ipynb"))]  # 00-08
     assert editions.graded_notebooks() == sorted(INSTRUCTOR.glob("*.ipynb"))  # a written question in every one
     for notebook in editions.graded_notebooks():
         mine = nbformat.read(out / notebook.name, as_version=4)

@@ -92,6 +92,7 @@ class Browser:
                 time.sleep(0.5)
         self.socket = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=60)
         self.calls = 0
+        self.events = []  # every event received while waiting for a reply (a page's requests, with Network.enable)
 
     def call(self, method: str, **params) -> dict:
         self.calls += 1
@@ -100,6 +101,7 @@ class Browser:
             message = json.loads(self.socket.recv())
             if message.get("id") == self.calls:
                 return message.get("result", {})
+            self.events.append(message)
 
     def screenshot(self) -> np.ndarray:
         import matplotlib.image

@@ -239,6 +239,34 @@ def refusing_by_class(owners: list):
 _ABSENT = object()
 
 
+_REFUSALS: dict[str, str] = {}
+"""The messages of the refusals in force, by the name their swapped-in code carries (:func:`code_refused`)."""
+
+
+def _refuse(*args, **kwargs):  # runs as the refused function, with its module's globals: it names only builtins
+    name = __import__("sys")._getframe().f_code.co_name
+    tools = __import__("igx_lite.course.exercise_tools", fromlist=["ShortcutError"])
+    raise tools.ShortcutError(tools._REFUSALS[name])
+
+
+@contextlib.contextmanager
+def code_refused(refusals: dict):
+    """While inside, each function of ``refusals`` (function -> message) refuses with its message, under whatever
+    name it was imported (its code is replaced, and every alias, ``from ... import`` included, is the same function
+    object; the library's callers of it refuse too). Restored after, whatever happened inside."""
+    swapped = []
+    try:
+        for fn, message in refusals.items():
+            key = f"refused:{fn.__module__}.{fn.__qualname__}"
+            _REFUSALS[key] = message
+            swapped.append((fn, fn.__code__))
+            fn.__code__ = _refuse.__code__.replace(co_name=key)
+        yield
+    finally:
+        for fn, code in reversed(swapped):
+            fn.__code__ = code
+
+
 def on_second(name: str, check, what: str) -> None:
     """Run ``check()`` (a check on the second configuration); a failure there says why it can fail only there."""
     try:

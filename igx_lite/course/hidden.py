@@ -16,9 +16,10 @@ weights) gets the earlier one's reference, so one mistake costs one exercise. Th
 penalty, eta, selection power, phase length, batch size) are drawn from ``IGX_HIDDEN_SEED``, which the grader
 sets at random for each grading, so no file holds them. A cell that changes the checker's modules fails.
 
-Exercises rechecked here: those of notebooks 00-03 (the game and the method; for notebook 00, other prey positions
-and another game: counts of predators and landmarks, a view radius). Those of notebooks 04 and 07 (statistics on
-the committed runs) are graded by their visible checks only.
+Exercises rechecked here: every one. Those of notebooks 00-03 (the game and the method) on drawn configurations
+(for notebook 00, other prey positions and another game: counts of predators and landmarks, a view radius); those
+of notebooks 04-08 (numbers read from the committed runs) on drawn data: groups of other sizes and spreads, other
+levels, budgets, summaries with other numbers of predators (:data:`igx_lite.course.reading.DRAWN`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ TIMEOUT = 300
 """Seconds one hidden recheck may take (the exploration phase's, the longest, takes a few on 2 cores)."""
 SEED_VARIABLE = "IGX_HIDDEN_SEED"
 DEPENDS = {"explore_phase": ("selection_weights",)}
+READ = {"smallest_detectable": ("smallest_detectable",), "t_interval": ("t_interval",),
+        "count_updates": ("count_updates",), "return_split": ("return_split",), "buffer_share": ("buffer_share",),
+        "min_rank_p": ("min_rank_p",), "welch_p_and_iqm": ("welch_p", "iqm"),
+        "probability_of_improvement": ("probability_of_improvement",), "phase_data": ("phase_data",),
+        "welch_interval": ("welch_interval",)}
+"""The exercise cells of notebooks 04-08 (by grade id) and the functions each defines, rechecked on drawn data."""
 """Exercises that call an earlier exercise's function: it is the reference's in the recheck."""
 
 
@@ -88,7 +95,7 @@ def run_cell(path: Path, grade_id: str) -> str:
     configurations; returns the line that says it passed, raises CheckFailed otherwise."""
     import nbformat
 
-    from igx_lite.course import exercise_tools, exercises, game_exercises
+    from igx_lite.course import exercise_tools, exercises, game_exercises, reading
     from igx_lite.course.editions import instructor_solutions
     from igx_lite.course.exercise_tools import goexplore_fixture, icm_fixture, maddpg_fixture
 
@@ -102,12 +109,19 @@ def run_cell(path: Path, grade_id: str) -> str:
     namespace = {"__name__": f"submission_{grade_id}"}
     for name in DEPENDS.get(grade_id, ()):
         namespace[name] = getattr(references, name)
-    checkers = (exercises, exercise_tools, game_exercises)
-    before = {m.__name__: dict(vars(m)) for m in checkers}
+    from igx_lite import evaluate
+    from igx_lite.experiments import exp4_report, statistics
+
+    checkers = (exercises, exercise_tools, game_exercises, reading, statistics, exp4_report, evaluate)
+
+    def snapshot() -> dict:  # every name of the checkers' modules, and every function's code
+        return {m.__name__: {k: (v, getattr(v, "__code__", None)) for k, v in vars(m).items()} for m in checkers}
+
+    before = snapshot()
     exec(compile(cells[0].source, f"<{path.name}: {grade_id}>", "exec"), namespace)
     for name in DEPENDS.get(grade_id, ()):
         namespace[name] = getattr(references, name)  # the reference, even if the cell redefined it
-    if {m.__name__: dict(vars(m)) for m in checkers} != before:
+    if snapshot() != before:
         raise CheckFailed(f"{grade_id}: the exercise cell changes the checker's modules; write only the exercise")
     b, m = config["batch"], config["maddpg"]
     runs = {
@@ -122,6 +136,11 @@ def run_cell(path: Path, grade_id: str) -> str:
                                lambda: goexplore_fixture(config["goexplore"]))],
         "explore_phase": [(exercises._explore_phase, "explore_phase", lambda: goexplore_fixture(config["goexplore"]))],
     }
+    for name in READ.get(grade_id, ()):
+        if name not in namespace or not callable(namespace[name]):
+            raise CheckFailed(f"{name}: the exercise cell does not define it")
+        runs[grade_id] = runs.get(grade_id, []) + [
+            (lambda fn, _seed, _name=name: reading.recheck_drawn(_name, fn, _seed), name, lambda: seed)]
     if grade_id not in runs:
         raise CheckFailed(f"{grade_id}: no hidden check for this exercise")
     for run, name, fixture in runs[grade_id]:

@@ -1,21 +1,86 @@
-"""Checks for notebook 07's exercises: numbers computed by hand from an experiment's committed runs (the
-runs' own ``summary.json`` files), checked against :mod:`igx_lite.experiments.statistics`, whose functions
-refuse to run inside the checks. Reported as :mod:`igx_lite.course.exercises` reports: one line when right,
-an ``AssertionError`` naming what is wrong, "not written yet" for a stub."""
+"""Checks for the exercises of notebooks 04-08: numbers computed by hand from the experiments' committed runs (the
+runs' own ``summary.json`` files), checked against the kit's own computation (:mod:`igx_lite.experiments.statistics`,
+:func:`igx_lite.experiments.exp4_report.phase_contents`, :func:`igx_lite.evaluate.role_returns`, or the trainer's own
+count in the summaries), which refuses to run inside the checks under any name it was imported as. Reported as
+:mod:`igx_lite.course.exercises` reports: one line when right, an ``AssertionError`` naming what is wrong (with the
+likely cause when the answer is a typical mistake's), "not written yet" for a stub.
+
+Each exercise has its visible cases, built from the committed runs (``<name>_cases(data)``), and its hidden ones,
+drawn at grading time from a seed (``<name>_drawn(rng)``: other group sizes, levels, configurations and summaries;
+:mod:`igx_lite.course.hidden` runs them in a fresh process)."""
 
 from __future__ import annotations
 
-import contextlib
 import json
+import math
 from pathlib import Path
-from unittest import mock
+from typing import NamedTuple
 
 import numpy as np
 from scipy import stats
 
-from igx_lite.course.exercise_tools import NOT_WRITTEN, CheckFailed, ShortcutError, call, correct
-from igx_lite.experiments import statistics
+from igx_lite.course.exercise_tools import NOT_WRITTEN, CheckFailed, call, code_refused, correct
+from igx_lite.evaluate import role_returns
+from igx_lite.experiments import exp4_report, statistics
 from igx_lite.experiments.exp4 import ARMS
+
+
+class Case(NamedTuple):
+    """One run of a student's function: what it is (for the message), its arguments, the kit's answer, and the
+    answers of typical mistakes with what each means (``(cause, value)``)."""
+    label: str
+    args: tuple
+    expected: object
+    hints: list = []
+
+
+def _refusals(name: str, functions) -> dict:
+    """The kit's answers to exercise ``name`` (functions), each with the message it refuses with in the check."""
+    return {f: (f"{name}: it calls {f.__module__}.{f.__name__}, the kit's own answer (what the check compares "
+                "with): write it yourself, with numpy or scipy.stats") for f in functions}
+
+
+def _as_numbers(got, expected) -> np.ndarray | None:
+    """``got`` as an array shaped like ``expected`` (a number, a tuple of numbers), or None if it is not one."""
+    try:
+        values = np.asarray(got, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return values if values.shape == np.shape(expected) and np.isfinite(values).all() else None
+
+
+def _shape_text(expected) -> str:
+    n = np.size(expected)
+    return "one finite number" if np.ndim(expected) == 0 else f"{n} finite numbers, as a tuple"
+
+
+def checked(name: str, fn, cases: list[Case], refused=(), rtol: float = 1e-6, atol: float = 1e-12,
+            hint_rtol: float = 1e-4):
+    """Run ``fn`` on every case with the kit's answers ``refused``; raise :class:`CheckFailed` at the first wrong
+    answer (with the likely cause when it matches a hint), return NOT_WRITTEN for a stub, True when all are right."""
+    for case in cases:
+        with code_refused(_refusals(name, refused)):
+            got = call(name, fn, *case.args)
+        if got is NOT_WRITTEN:
+            return NOT_WRITTEN
+        values = _as_numbers(got, case.expected)
+        if values is None:
+            raise CheckFailed(f"{name}: wrong type for {case.label}: expected {_shape_text(case.expected)}, got {got!r}")
+        expected = np.asarray(case.expected, dtype=float)
+        if not np.allclose(values, expected, rtol=rtol, atol=atol):
+            cause = next((c for c, h in case.hints if np.shape(h) == expected.shape and np.isfinite(h).all()
+                          and np.allclose(values, h, rtol=hint_rtol, atol=atol)), None)
+            raise CheckFailed(f"{name}: wrong value for {case.label}: got {_text(values)}, expected {_text(expected)}"
+                              + (f".\n  Likely cause: {cause}" if cause else ""))
+    return True
+
+
+def _text(values: np.ndarray) -> str:
+    return f"{float(values):.6g}" if values.ndim == 0 else "(" + ", ".join(f"{v:.6g}" for v in values) + ")"
+
+
+def _summaries(folder: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted(Path(folder).glob("seed_*/summary.json"))]
 
 
 def _exp4_catches(data) -> dict[str, list[float]]:
@@ -25,100 +90,134 @@ def _exp4_catches(data) -> dict[str, list[float]]:
                         for p in sorted(folder.glob(f"{arm.folder}/seed_*/summary.json"))] for arm in ARMS}
 
 
-def _statistics_blocked(name: str, *functions: str) -> contextlib.ExitStack:
-    """A context in which ``igx_lite.experiments.statistics``'s ``functions`` (the exercise's answers) refuse."""
-    stack = contextlib.ExitStack()
-    for f in functions:
-        refusal = ShortcutError(f"{name}: it calls igx_lite.experiments.statistics.{f}, the kit's own answer (what "
-                                "the check compares with): write it yourself, with numpy or scipy.stats")
-        stack.enter_context(mock.patch.object(statistics, f, side_effect=refusal))
-    return stack
-
-
-def check_welch_p(welch_p, data) -> bool:
-    """``welch_p(a, b) -> float``: the two-sided p-value of Welch's t-test of two groups of per-seed values,
-    checked on experiment 4's committed runs (``data``: the repository's ``data/``), two pairs of arms."""
-    name = "welch_p"
-    catches = _exp4_catches(data)
-    pairs = [("Go-Explore (live)", "MADDPG"), ("I-Go-Explore (live)", "ICM (live)")]
-    for a, b in pairs:
-        with _statistics_blocked(name, "compare_seeds", "welch_interval"):
-            got = call(name, welch_p, list(catches[a]), list(catches[b]))
-        if got is NOT_WRITTEN:
-            return False
-        expected = statistics.compare_seeds(catches[a], catches[b])["p"]
-        x, y = np.asarray(catches[a]), np.asarray(catches[b])
-        hints = [
-            ("this is Student's test with pooled variances: Welch's does not assume equal variances "
-             "(scipy.stats.ttest_ind(..., equal_var=False))", stats.ttest_ind(x, y).pvalue),
-            ("this is a one-sided p-value: the question is two-sided (a difference either way)",
-             stats.ttest_ind(x, y, equal_var=False, alternative="greater").pvalue),
-        ]
-        if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
-            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
-        if not np.isclose(got, expected, rtol=1e-6, atol=1e-12):
-            cause = next((c for c, h in hints if np.isclose(got, h, rtol=1e-6, atol=1e-12)), None)
-            raise CheckFailed(f"{name}: wrong value for {a} against {b} ({len(x)} and {len(y)} seeds): got {got:.6g}, "
-                                 f"expected {expected:.6g}" + (f".\n  Likely cause: {cause}" if cause else ""))
-    return correct(name, f"Welch's p matches the kit's on experiment 4's committed runs, {len(pairs)} pairs of arms",
-                   welch_p)
-
-
-def check_iqm(iqm, data) -> bool:
-    """``iqm(values) -> float``: the interquartile mean, the mean of the middle half (a 25% trimmed mean),
-    checked on every arm of experiment 4's committed runs and on a group whose size is not a multiple of 4."""
-    name = "iqm"
-    groups = dict(_exp4_catches(data))
-    groups["MADDPG, its first 13 seeds"] = groups["MADDPG"][:13]
-    for label, values in groups.items():
-        with _statistics_blocked(name, "iqm"):
-            got = call(name, iqm, list(values))
-        if got is NOT_WRITTEN:
-            return False
-        expected = statistics.iqm(values)
-        x = np.sort(np.asarray(values, dtype=float))
-        q = len(x) // 4
-        hints = [("this is the mean of all the values: the IQM drops the lowest and the highest quarter", x.mean()),
-                 ("this is the median: the IQM is the mean of the middle half", float(np.median(x))),
-                 ("the middle half must be of the *sorted* values", np.asarray(values, dtype=float)[q: len(x) - q].mean())]
-        if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
-            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
-        if not np.isclose(got, expected, rtol=1e-9, atol=1e-12):
-            cause = next((c for c, h in hints if np.isclose(got, h, rtol=1e-9)), None)
-            raise CheckFailed(f"{name}: wrong value for {label} ({len(x)} seeds): got {got:.6g}, expected "
-                                 f"{expected:.6g} (scipy.stats.trim_mean(values, 0.25))"
-                                 + (f".\n  Likely cause: {cause}" if cause else ""))
-    return correct(name, f"the IQM matches the kit's on {len(groups)} groups of experiment 4's seeds", iqm)
-
-
 def _exp1_prey_returns(data, group: str) -> list[float]:
     """The prey's test return of every committed seed of experiment 1's ``group`` (default regime)."""
-    return [json.loads(p.read_text())["test"]["prey"]
-            for p in sorted((Path(data) / "default" / group).glob("seed_*/summary.json"))]
+    return [s["test"]["prey"] for s in _summaries(Path(data) / "default" / group)]
 
 
 def _pooled_sd(a, b) -> float:
     return statistics.compare_seeds(a, b)["pooled_sd"]
 
 
-def check_smallest_detectable(smallest_detectable, data) -> bool:
-    """``smallest_detectable(sd, n_a, n_b, alpha, power) -> float``: the difference of means that a two-sided
-    two-sample t-test at ``alpha`` detects with probability ``power`` (notebook 04, section 7), checked at the
-    spreads of the committed runs: experiment 1's prey (5 seeds a side), the same with 5 and 3 seeds at
-    another alpha and power, and experiment 4's catches (30 a side)."""
-    name = "smallest_detectable"
-    igx, icm = _exp1_prey_returns(data, "long_igx50"), _exp1_prey_returns(data, "long_icm")
-    exp4 = _exp4_catches(data)
-    cases = [("experiment 1's prey, I-Go-Explore against ICM", _pooled_sd(igx, icm), len(igx), len(icm), 0.05, 0.8),
-             ("the same spread, 5 and 3 seeds, alpha 0.01, power 0.9", _pooled_sd(igx, icm), 5, 3, 0.01, 0.9),
-             ("experiment 4's catches, Go-Explore (live) against MADDPG",
-              _pooled_sd(exp4["Go-Explore (live)"], exp4["MADDPG"]), 30, 30, 0.05, 0.8)]
-    for label, sd, n_a, n_b, alpha, power in cases:
-        with _statistics_blocked(name, "smallest_detectable_difference", "power_two_sample", "compare_seeds"):
-            got = call(name, smallest_detectable, sd, n_a, n_b, alpha, power)
-        if got is NOT_WRITTEN:
-            return False
-        expected = statistics.smallest_detectable_difference(sd, n_a, n_b, alpha, power)
+def _groups(rng, n_low: int = 3, n_high: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """Two drawn groups of per-seed values of unequal sizes and spreads (a hidden check's data)."""
+    n_a = int(rng.integers(n_low, n_high))
+    n_b = int(rng.choice([n for n in range(n_low, n_high) if n != n_a]))
+    return (rng.normal(rng.uniform(-20, 20), rng.uniform(1, 15), n_a),
+            rng.normal(rng.uniform(-20, 20), rng.uniform(1, 15), n_b))
+
+
+# -- notebook 07: Welch's p and the IQM -----------------------------------------------------
+def welch_p_cases(pairs) -> list[Case]:
+    cases = []
+    for label, a, b in pairs:
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        hints = [("this is Student's test with pooled variances: Welch's does not assume equal variances "
+                  "(scipy.stats.ttest_ind(..., equal_var=False))", stats.ttest_ind(x, y).pvalue),
+                 ("this is a one-sided p-value: the question is two-sided (a difference either way)",
+                  stats.ttest_ind(x, y, equal_var=False, alternative="greater").pvalue),
+                 ("the variances use ddof=0 (numpy's default): a sample variance divides by n - 1 (ddof=1)",
+                  _welch_p_ddof0(x, y))]
+        cases.append(Case(f"{label} ({len(x)} and {len(y)} seeds)", (list(a), list(b)),
+                          statistics.compare_seeds(a, b)["p"], hints))
+    return cases
+
+
+def _welch_p_ddof0(x: np.ndarray, y: np.ndarray) -> float:
+    va, vb = x.var() / len(x), y.var() / len(y)
+    df = (va + vb) ** 2 / (va**2 / (len(x) - 1) + vb**2 / (len(y) - 1))
+    return float(2 * stats.t.sf(abs((x.mean() - y.mean()) / math.sqrt(va + vb)), df))
+
+
+def check_welch_p(welch_p, data) -> bool:
+    """``welch_p(a, b) -> float``: the two-sided p-value of Welch's t-test of two groups of per-seed values,
+    checked on experiment 4's committed runs (``data``: the repository's ``data/``), two pairs of arms, and on
+    a pair of groups of unequal sizes (the first 30 seeds of one arm, 17 of the other)."""
+    catches = _exp4_catches(data)
+    pairs = [(f"{a} against {b}", catches[a], catches[b])
+             for a, b in (("Go-Explore (live)", "MADDPG"), ("I-Go-Explore (live)", "ICM (live)"))]
+    pairs.append(("ICM (live), 30 seeds, against MADDPG, its first 17", catches["ICM (live)"], catches["MADDPG"][:17]))
+    return _done("welch_p", welch_p, welch_p_cases(pairs), (statistics.compare_seeds, statistics.welch_interval),
+                 rtol=1e-6, right=f"Welch's p matches the kit's on experiment 4's committed runs, {len(pairs)} pairs")
+
+
+def welch_p_drawn(rng) -> list[Case]:
+    return welch_p_cases([(f"drawn groups {k}", *_groups(rng)) for k in range(3)])
+
+
+def iqm_cases(groups: dict) -> list[Case]:
+    cases = []
+    for label, values in groups.items():
+        x = np.sort(np.asarray(values, dtype=float))
+        q = len(x) // 4
+        hints = [("this is the mean of all the values: the IQM drops the lowest and the highest quarter", x.mean()),
+                 ("this is the median: the IQM is the mean of the middle half", float(np.median(x))),
+                 ("the middle half must be of the *sorted* values",
+                  np.asarray(values, dtype=float)[q: len(x) - q].mean())]
+        cases.append(Case(f"{label} ({len(x)} seeds; scipy.stats.trim_mean(values, 0.25))", (list(values),),
+                          statistics.iqm(values), hints))
+    return cases
+
+
+def check_iqm(iqm, data) -> bool:
+    """``iqm(values) -> float``: the interquartile mean, the mean of the middle half (a 25% trimmed mean),
+    checked on every arm of experiment 4's committed runs and on a group whose size is not a multiple of 4."""
+    groups = dict(_exp4_catches(data))
+    groups["MADDPG, its first 13 seeds"] = groups["MADDPG"][:13]
+    return _done("iqm", iqm, iqm_cases(groups), (statistics.iqm,), rtol=1e-9,
+                 right=f"the IQM matches the kit's on {len(groups)} groups of experiment 4's seeds")
+
+
+def iqm_drawn(rng) -> list[Case]:
+    return iqm_cases({f"drawn group {k}": rng.normal(0, 10, int(rng.integers(5, 41))) for k in range(3)})
+
+
+def probability_of_improvement_cases(pairs) -> list[Case]:
+    cases = []
+    for label, a, b in pairs:
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        above = (x[:, None] > y[None, :]).mean()
+        ties = (x[:, None] == y[None, :]).mean()
+        n = min(len(x), len(y))
+        hints = [("ties are left out: a tie counts half (P(X > Y) + P(X = Y) / 2)", above),
+                 ("ties count in full: a tie counts half (P(X > Y) + P(X = Y) / 2)", above + ties),
+                 ("this compares seed k with seed k only: the probability is over every pair of a seed of each arm",
+                  float((x[:n] > y[:n]).mean() + (x[:n] == y[:n]).mean() / 2)),
+                 ("this is P(Y > X): the question is the first arm's improvement over the second",
+                  1 - above - ties / 2)]
+        cases.append(Case(f"{label} ({len(x)} and {len(y)} seeds)", (list(a), list(b)),
+                          statistics.probability_of_improvement(a, b), hints))
+    return cases
+
+
+def check_probability_of_improvement(probability_of_improvement, data) -> bool:
+    """``probability_of_improvement(x, y) -> float``: P(X > Y) + P(X = Y) / 2 for a random seed of each arm,
+    checked on two pairs of experiment 4's arms, on the same catches rounded to whole numbers (ties), and on
+    groups of unequal sizes."""
+    catches = _exp4_catches(data)
+    rounded = {k: np.round(v).tolist() for k, v in catches.items()}
+    pairs = [("Go-Explore (live) against MADDPG", catches["Go-Explore (live)"], catches["MADDPG"]),
+             ("I-Go-Explore (paper) against I-Go-Explore (live)", catches["I-Go-Explore (paper)"],
+              catches["I-Go-Explore (live)"]),
+             ("Go-Explore (live) against MADDPG, catches rounded (ties)", rounded["Go-Explore (live)"], rounded["MADDPG"]),
+             ("ICM (live), its first 11 seeds, against MADDPG, rounded", rounded["ICM (live)"][:11], rounded["MADDPG"])]
+    return _done("probability_of_improvement", probability_of_improvement, probability_of_improvement_cases(pairs),
+                 (statistics.probability_of_improvement,), rtol=1e-9,
+                 right=f"it matches the kit's on {len(pairs)} pairs of experiment 4's arms, ties included")
+
+
+def probability_of_improvement_drawn(rng) -> list[Case]:
+    pairs = []
+    for k in range(3):
+        a, b = _groups(rng, 4, 25)
+        pairs.append((f"drawn groups {k}, rounded (ties)", np.round(a / 4).tolist(), np.round(b / 4).tolist()))
+    return probability_of_improvement_cases(pairs)
+
+
+# -- notebook 04: the smallest detectable difference, and the t-interval -------------------------
+def smallest_detectable_cases(rows) -> list[Case]:
+    cases = []
+    for label, sd, n_a, n_b, alpha, power in rows:
         se = sd * np.sqrt(1 / n_a + 1 / n_b)
         df = n_a + n_b - 2
         hints = [
@@ -137,15 +236,32 @@ def check_smallest_detectable(smallest_detectable, data) -> bool:
             ("are the group sizes written in as numbers instead of read from n_a and n_b?",
              statistics.smallest_detectable_difference(sd, 5, 5, alpha, power)),
         ]
-        if not isinstance(got, (float, int, np.floating)) or not np.isfinite(got):
-            raise CheckFailed(f"{name}: wrong type: expected one finite number, got {got!r}")
-        if not np.isclose(got, expected, rtol=1e-5):
-            cause = next((c for c, h in hints if np.isfinite(h) and np.isclose(got, h, rtol=1e-4)), None)
-            raise CheckFailed(f"{name}: wrong value for {label} (sd {sd:.4g}, {n_a} and {n_b} seeds, alpha {alpha}, "
-                              f"power {power}): got {got:.6g}, expected {expected:.6g}"
-                              + (f".\n  Likely cause: {cause}" if cause else ""))
-    return correct(name, f"the smallest detectable difference matches the kit's in {len(cases)} cases from the "
-                   "committed runs", smallest_detectable)
+        cases.append(Case(f"{label} (sd {sd:.4g}, {n_a} and {n_b} seeds, alpha {alpha:.3g}, power {power:.3g})",
+                          (sd, n_a, n_b, alpha, power),
+                          statistics.smallest_detectable_difference(sd, n_a, n_b, alpha, power), hints))
+    return cases
+
+
+def check_smallest_detectable(smallest_detectable, data) -> bool:
+    """``smallest_detectable(sd, n_a, n_b, alpha, power) -> float``: the difference of means that a two-sided
+    two-sample t-test at ``alpha`` detects with probability ``power`` (notebook 04, section 7), checked at the
+    spreads of the committed runs: experiment 1's prey (5 seeds a side), the same with 5 and 3 seeds at
+    another alpha and power, and experiment 4's catches (30 a side)."""
+    igx, icm = _exp1_prey_returns(data, "long_igx50"), _exp1_prey_returns(data, "long_icm")
+    exp4 = _exp4_catches(data)
+    rows = [("experiment 1's prey, I-Go-Explore against ICM", _pooled_sd(igx, icm), len(igx), len(icm), 0.05, 0.8),
+            ("the same spread, 5 and 3 seeds, alpha 0.01, power 0.9", _pooled_sd(igx, icm), 5, 3, 0.01, 0.9),
+            ("experiment 4's catches, Go-Explore (live) against MADDPG",
+             _pooled_sd(exp4["Go-Explore (live)"], exp4["MADDPG"]), 30, 30, 0.05, 0.8)]
+    refused = (statistics.smallest_detectable_difference, statistics.power_two_sample, statistics.compare_seeds)
+    return _done("smallest_detectable", smallest_detectable, smallest_detectable_cases(rows), refused, rtol=1e-5,
+                 right=f"the smallest detectable difference matches the kit's in {len(rows)} cases from the committed runs")
+
+
+def smallest_detectable_drawn(rng) -> list[Case]:
+    return smallest_detectable_cases([(f"drawn case {k}", float(rng.uniform(1, 20)), int(rng.integers(3, 40)),
+                                       int(rng.integers(3, 40)), float(rng.uniform(0.01, 0.1)),
+                                       float(rng.uniform(0.6, 0.95))) for k in range(3)])
 
 
 def _solve_power(power_of, power: float, sd: float) -> float:
@@ -156,3 +272,415 @@ def _solve_power(power_of, power: float, sd: float) -> float:
     while power_of(high) < power:
         high *= 2
     return float(optimize.brentq(lambda d: power_of(d) - power, 0.0, high))
+
+
+def t_interval_cases(groups) -> list[Case]:
+    cases = []
+    for label, values, confidence in groups:
+        x = np.asarray(values, dtype=float)
+        n, m, s = len(x), x.mean(), x.std(ddof=1)
+        t = stats.t.ppf((1 + confidence) / 2, n - 1)
+        hints = [("this uses the normal quantile (1.96 at 95%): over a few seeds Student's t on n - 1 degrees of "
+                  "freedom is wider", (m - stats.norm.ppf((1 + confidence) / 2) * s / math.sqrt(n),
+                                       m + stats.norm.ppf((1 + confidence) / 2) * s / math.sqrt(n))),
+                 ("the standard deviation uses ddof=0 (numpy's default): a sample's divides by n - 1",
+                  (m - t * x.std() / math.sqrt(n), m + t * x.std() / math.sqrt(n))),
+                 ("this is the spread of the seeds, not of their mean: divide the standard deviation by sqrt(n)",
+                  (m - t * s, m + t * s)),
+                 ("the quantile is one-sided: a two-sided interval at confidence c uses t at (1 + c) / 2",
+                  (m - stats.t.ppf(confidence, n - 1) * s / math.sqrt(n), m + stats.t.ppf(confidence, n - 1) * s / math.sqrt(n))),
+                 ("the degrees of freedom are n: a mean estimated from n values leaves n - 1",
+                  (m - stats.t.ppf((1 + confidence) / 2, n) * s / math.sqrt(n),
+                   m + stats.t.ppf((1 + confidence) / 2, n) * s / math.sqrt(n))),
+                 ("is the confidence written in as 95% instead of read from the argument?",
+                  statistics.t_interval(values, 0.95))]
+        cases.append(Case(f"{label} ({n} seeds, confidence {confidence:.3g})", (list(values), confidence),
+                          statistics.t_interval(values, confidence), hints))
+    return cases
+
+
+def check_t_interval(t_interval, data) -> bool:
+    """``t_interval(values, confidence) -> (low, high)``: the confidence interval of the mean of per-seed values
+    (Student's t on n - 1 degrees of freedom), checked on the prey's test returns of experiment 1's run groups at
+    95%, one of them at 90%, and on experiment 4's MADDPG catches (its first 7 seeds) at 99%."""
+    groups = [(f"experiment 1's {g} prey", _exp1_prey_returns(data, g), 0.95)
+              for g in ("long_maddpg", "long_icm", "long_igx50")]
+    groups.append(("experiment 1's long_icm prey", _exp1_prey_returns(data, "long_icm"), 0.9))
+    groups.append(("experiment 4's MADDPG catches, its first 7 seeds", _exp4_catches(data)["MADDPG"][:7], 0.99))
+    return _done("t_interval", t_interval, t_interval_cases(groups), (statistics.t_interval, statistics.ci95),
+                 rtol=1e-6, right=f"the interval matches the kit's for {len(groups)} groups of committed runs")
+
+
+def t_interval_drawn(rng) -> list[Case]:
+    return t_interval_cases([(f"drawn group {k}", rng.normal(rng.uniform(-50, 50), rng.uniform(1, 20),
+                                                             int(rng.integers(3, 25))), float(rng.uniform(0.8, 0.99)))
+                             for k in range(3)])
+
+
+# -- notebook 05: what a run's budget buys, and what a return is made of ---------------------------
+def simulated_updates(episodes: int, steps: int, explore_steps: int, update_every: int, warmup: int) -> int:
+    """The trainer's count of gradient steps, replayed: one step every ``update_every`` of the policy's own steps
+    (:meth:`igx_lite.train.Trainer.learn_if_due`) once the buffer holds ``warmup`` transitions, the exploration
+    phase's ``explore_steps`` transitions stored after each episode (they fill the buffer, they set no cadence)."""
+    env = stored = count = 0
+    for _ in range(episodes):
+        for _ in range(steps):
+            env, stored = env + 1, stored + 1
+            count += stored >= warmup and env % update_every == 0
+        stored += explore_steps
+    return count
+
+
+def _budget(summary: dict) -> tuple[int, int, int, int, int] | None:
+    """A run's (episodes, steps, explore_steps per episode, update_every, warmup), when its phases ran their full
+    length in every episode (else None: a phase that ended early stored less than its length)."""
+    config = summary["config"]
+    explore = config["goexplore"]["explore_steps"] if config["method"] in ("ge", "igx") else 0
+    if summary.get("explore_steps", 0) != summary["episodes"] * explore:
+        return None
+    return (summary["episodes"], summary["steps"], explore, config["maddpg"]["update_every"], config["maddpg"]["warmup"])
+
+
+def count_updates_cases(budgets: dict) -> list[Case]:
+    """``budgets``: label -> (arguments, the count the trainer recorded, or None to replay it)."""
+    cases = []
+    for label, (args, recorded) in budgets.items():
+        episodes, steps, explore, every, warmup = args
+        hints = [("the exploration phases' steps are counted in the cadence: a gradient step comes every "
+                  "update_every of the policy's own steps (phases fill the buffer only)",
+                  _updates_phases_in_cadence(*args)),
+                 ("the warm-up is left out: no gradient step until the buffer holds warmup transitions",
+                  episodes * steps // every),
+                 ("the warm-up counts the policy's steps only: the phases' transitions fill the buffer too",
+                  simulated_updates(episodes, steps, 0, every, warmup)),
+                 ("off by one at the warm-up: learning starts once the buffer holds warmup transitions (>=)",
+                  simulated_updates(episodes, steps, explore, every, warmup + 1))]
+        expected = simulated_updates(*args) if recorded is None else recorded
+        cases.append(Case(f"{label} ({episodes} episodes of {steps} steps, phases of {explore}, update_every "
+                          f"{every}, warmup {warmup})", args, expected, hints))
+    return cases
+
+
+def _updates_phases_in_cadence(episodes, steps, explore, every, warmup) -> int:
+    clock = stored = count = 0
+    for _ in range(episodes):
+        for _ in range(steps + explore):
+            clock, stored = clock + 1, stored + 1
+            count += stored >= warmup and clock % every == 0
+    return count
+
+
+def _recorded_budgets(folder: Path) -> dict:
+    """label -> (budget, recorded updates) for every run group of ``folder`` whose runs ran full phases (each
+    group's runs share their budget; the check fails loudly if they do not share their count)."""
+    budgets = {}
+    for group in sorted(p for p in Path(folder).iterdir() if p.is_dir() and (p / "seed_0").exists()):
+        for summary in _summaries(group):
+            budget = _budget(summary)
+            if budget is None:
+                continue
+            label = f"{folder.name}/{group.name}"
+            if label in budgets and budgets[label] != (budget, summary["updates"]):
+                raise RuntimeError(f"{label}: runs of one group with different budgets or counts")
+            budgets[label] = (budget, summary["updates"])
+    return budgets
+
+
+def check_count_updates(count_updates, data) -> bool:
+    """``count_updates(episodes, steps, explore_steps, update_every, warmup) -> int``: how many gradient steps a run
+    takes, checked against the count the trainer itself recorded (``updates`` in every ``summary.json``) for each
+    run group of the default regime (experiments 1-3, long and short episodes, with and without phases), then of the
+    per-step regime (a gradient step at every step)."""
+    default, per_step = (_recorded_budgets(Path(data) / folder) for folder in ("default", "per-step"))
+    name = "count_updates"
+    from igx_lite.course.exercise_tools import on_second
+
+    exact = {"rtol": 0, "atol": 0, "hint_rtol": 0}  # a count: right or wrong, and a hint only when it is the count
+    if checked(name, count_updates, count_updates_cases(default), **exact) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: checked(name, count_updates, count_updates_cases(per_step), **exact),
+              "the per-step regime's runs")
+    return correct(name, f"it matches the trainer's own count for {len(default)} run groups of the default regime and "
+                   f"{len(per_step)} of the per-step regime", count_updates)
+
+
+def count_updates_drawn(rng) -> list[Case]:
+    budgets = {}
+    for k in range(3):
+        args = (int(rng.integers(20, 300)), int(rng.integers(5, 60)), int(rng.choice([0, rng.integers(1, 40)])),
+                int(rng.integers(1, 80)), int(rng.integers(50, 900)))
+        budgets[f"drawn budget {k}"] = (args, None)
+    return count_updates_cases(budgets)
+
+
+def return_split_cases(runs: dict) -> list[Case]:
+    """``runs``: label -> (prey's mean test return, a predator's, (contacts, penalty) as measured)."""
+    cases = []
+    for label, (prey, predator, measured) in runs.items():
+        hints = [("a predator's return already counts every contact (each predator is paid 10 for anyone's): "
+                  "divide one predator's return by 10, not the team's by 30", (predator / 30, -(prey + predator))),
+                 ("the penalty's sign: the prey pays it, so it is what the prey lost beyond its contacts, "
+                  "-(prey + predator), a positive number", (predator / 10, prey + predator)),
+                 ("the prey's return is not all penalty: it also pays 10 per contact", (predator / 10, -prey))]
+        cases.append(Case(label, (prey, predator), measured, hints))
+    return cases
+
+
+def _measured_splits(folder: Path) -> dict:
+    runs = {}
+    for path in sorted(Path(folder).glob("*/seed_*/summary.json")):
+        test = json.loads(path.read_text())["test"]
+        runs[f"{folder.name}/{path.parent.parent.name}/{path.parent.name}"] = (
+            test["prey"], test["predator_each"][0], (test["contacts_per_episode"], test["prey_boundary_penalty"]))
+    return runs
+
+
+def check_return_split(return_split, data) -> bool:
+    """``return_split(prey, predator) -> (contacts, penalty)``: what a run's mean test returns are made of, the
+    contacts per episode and the prey's boundary penalty per episode, checked against what the test measured
+    directly (every committed run of experiments 1-3, then of experiment 4)."""
+    runs_1_3, runs_4 = _measured_splits(Path(data) / "default"), _measured_splits(Path(data) / "exp4")
+    name = "return_split"
+    from igx_lite.course.exercise_tools import on_second
+
+    if checked(name, return_split, return_split_cases(runs_1_3), (role_returns,), rtol=1e-9, atol=1e-9) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: checked(name, return_split, return_split_cases(runs_4), (role_returns,), rtol=1e-9,
+                                    atol=1e-9), "experiment 4's runs")
+    return correct(name, f"contacts and penalty match what the test measured in {len(runs_1_3) + len(runs_4)} runs",
+                   return_split)
+
+
+def return_split_drawn(rng) -> list[Case]:
+    runs = {}
+    for k in range(3):
+        contacts, penalty = float(rng.uniform(0, 60)), float(rng.uniform(0, 40))
+        runs[f"drawn returns {k}"] = (-10 * contacts - penalty, 10 * contacts, (contacts, penalty))
+    return return_split_cases(runs)
+
+
+# -- notebook 06: how much a phase adds, and what five seeds can show ------------------------------
+def buffer_share_cases(summaries: dict) -> list[Case]:
+    cases = []
+    for label, summary in summaries.items():
+        env, explore = summary["env_steps"], summary["explore_steps"]
+        config = summary["config"]
+        planned = summary["episodes"] * config["goexplore"]["explore_steps"]
+        hints = [("this divides by the policy's steps only: the share is of everything stored, episodes and phases",
+                  explore / env),
+                 ("this is what the phases could add at full length: a phase ends early when its driver leaves the "
+                  "arena; count what they stored (explore_steps)", planned / (env + planned))]
+        cases.append(Case(label, (summary,), explore / (env + explore), hints))
+    return cases
+
+
+def _phase_runs(folder: Path, groups) -> dict:
+    return {f"{folder.name}/{g}/seed_{s['seed']}": s for g in groups for s in _summaries(Path(folder) / g)}
+
+
+def check_buffer_share(buffer_share, data) -> bool:
+    """``buffer_share(summary) -> float``: the share of a run's stored transitions that its exploration phases
+    added, from its ``summary.json``, checked on experiment 3's runs with phases (default regime), then on
+    experiment 5's live runs, whose phases end early."""
+    exp3 = _phase_runs(Path(data) / "default", ("long_igx10", "long_igx50", "short_igx10"))
+    exp5 = _phase_runs(Path(data) / "exp5", ("ge_live", "continuation"))
+    name = "buffer_share"
+    from igx_lite.course.exercise_tools import on_second
+
+    if checked(name, buffer_share, buffer_share_cases(exp3), rtol=1e-9) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: checked(name, buffer_share, buffer_share_cases(exp5), rtol=1e-9),
+              "experiment 5's runs, whose phases end early")
+    return correct(name, f"the share matches in {len(exp3)} runs of experiment 3 and {len(exp5)} of experiment 5",
+                   buffer_share)
+
+
+def buffer_share_drawn(rng) -> list[Case]:
+    summaries = {}
+    for k in range(3):
+        episodes, steps, length = int(rng.integers(50, 900)), int(rng.integers(10, 120)), int(rng.integers(5, 60))
+        summaries[f"drawn summary {k}"] = {
+            "episodes": episodes, "steps": steps, "env_steps": episodes * steps,
+            "explore_steps": int(episodes * length * rng.uniform(0.2, 0.9)), "config": {"goexplore": {"explore_steps": length}}}
+    return buffer_share_cases(summaries)
+
+
+def _smallest_rank_p(n_a: int, n_b: int) -> float:
+    """The smallest two-sided p-value the exact Mann-Whitney U test can give: every value of one group above every
+    value of the other, 2 of the C(n_a + n_b, n_a) equally likely orderings (capped at 1)."""
+    return min(1.0, 2 / math.comb(n_a + n_b, n_a))
+
+
+def min_rank_p_cases(sizes) -> list[Case]:
+    cases = []
+    for label, n_a, n_b in sizes:
+        c = math.comb(n_a + n_b, n_a)
+        hints = [("this is the one-sided p-value: a two-sided test counts the extreme ordering at both ends", 1 / c),
+                 ("the orderings of two groups are C(n_a + n_b, n_a), not n_a * n_b", min(1.0, 2 / (n_a * n_b))),
+                 ("this counts ordered arrangements (permutations): which seed is which within a group does not "
+                  "matter, so count combinations, C(n_a + n_b, n_a)", min(1.0, 2 / math.perm(n_a + n_b, n_a)))]
+        cases.append(Case(f"{label} ({n_a} and {n_b} seeds)", (n_a, n_b), _smallest_rank_p(n_a, n_b), hints))
+    return cases
+
+
+def check_min_rank_p(min_rank_p, data=None) -> bool:
+    """``min_rank_p(n_a, n_b) -> float``: the smallest two-sided p-value an exact rank test (Mann-Whitney U) can
+    give with ``n_a`` and ``n_b`` seeds, whatever the runs do: checked at the group sizes of experiments 1-3 (5 a
+    side), of a 3-seed pilot, of unequal groups, and of experiment 4 (30 a side)."""
+    sizes = [("experiments 1-3", 5, 5), ("a 3-seed pilot", 3, 3), ("unequal groups", 5, 3), ("two seeds a side", 2, 2),
+             ("unequal groups", 4, 7), ("experiment 4", 30, 30)]
+    return _done("min_rank_p", min_rank_p, min_rank_p_cases(sizes), rtol=1e-9, atol=1e-300,
+                 right=f"it matches scipy's exact Mann-Whitney test at {len(sizes)} group sizes")
+
+
+def min_rank_p_drawn(rng) -> list[Case]:
+    return min_rank_p_cases([(f"drawn sizes {k}", int(rng.integers(2, 15)), int(rng.integers(2, 15))) for k in range(3)])
+
+
+# -- notebook 08: what the phases held, and the interval of a difference ---------------------------
+def phase_data_cases(arms: dict) -> list[Case]:
+    cases = []
+    for label, summaries in arms.items():
+        phases = [s["exploration"]["explore"] for s in summaries]
+        expected = exp4_report.phase_contents(summaries)
+        everyone = float(np.mean([np.mean(list(e["inside"].values())) for e in phases]))
+        episode_inside = float(np.mean([np.mean([v for k, v in s["exploration"]["episode"]["inside"].items()
+                                                  if k.startswith("adversary")]) for s in summaries]))
+        total = float(np.sum([s["explore_steps"] for s in summaries]))
+        keys = ("transitions", "inside", "contacts_per_1000")
+        hints = [("the prey is in the inside share: the question is where the predators were (adversary_*)",
+                  (expected["transitions"], everyone, expected["contacts_per_1000"])),
+                 ("this is the episodes' inside share (exploration.episode): the phases' is exploration.explore",
+                  (expected["transitions"], episode_inside, expected["contacts_per_1000"])),
+                 ("transitions is the mean over runs, not the total", (total, expected["inside"],
+                                                                        expected["contacts_per_1000"]))]
+        cases.append(Case(f"{label} ({len(summaries)} runs)", (summaries,), tuple(expected[k] for k in keys), hints))
+    return cases
+
+
+def _as_phase_tuple(phase_data):
+    """The student's ``phase_data`` seen as a function returning (transitions, inside, contacts_per_1000)."""
+    keys = ("transitions", "inside", "contacts_per_1000")
+
+    def tupled(summaries):
+        got = phase_data(summaries)
+        if not isinstance(got, dict) or set(got) != set(keys):
+            raise CheckFailed(f"phase_data: expected a dict with the keys {', '.join(keys)}, got {got!r}")
+        return tuple(got[k] for k in keys)
+
+    tupled.__wrapped__ = phase_data
+    return tupled
+
+
+def check_phase_data(phase_data, data) -> bool:
+    """``phase_data(summaries) -> {"transitions", "inside", "contacts_per_1000"}``: what one arm's phases held, each
+    a mean over its runs (the transitions a run's phases added; the share of phase steps in which a predator was
+    inside the arena, each run's mean over its predators; contacts per 1,000 phase steps), checked on experiment 5's
+    two primary arms, then on experiment 4's arms with phases."""
+    exp5 = {label: _summaries(Path(data) / "exp5" / folder)
+            for label, folder in (("Go-Explore (live)", "ge_live"), ("End-state continuation", "continuation"))}
+    exp4 = {arm.label: _summaries(Path(data) / "exp4" / arm.folder) for arm in ARMS if arm.method in ("ge", "igx")}
+    name = "phase_data"
+    from igx_lite.course.exercise_tools import on_second
+
+    fn = _as_phase_tuple(phase_data)
+    if checked(name, fn, phase_data_cases(exp5), (exp4_report.phase_contents,), rtol=1e-9) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: checked(name, fn, phase_data_cases(exp4), (exp4_report.phase_contents,), rtol=1e-9),
+              "experiment 4's arms with phases")
+    return correct(name, f"it matches the kit's for experiment 5's 2 primary arms and {len(exp4)} arms of experiment 4",
+                   phase_data)
+
+
+def phase_data_drawn(rng) -> list[Case]:
+    arms = {}
+    for k in range(2):
+        predators = int(rng.integers(2, 6))
+        names = [f"adversary_{i}" for i in range(predators)] + ["agent_0"]
+
+        def summary():
+            inside = dict(zip(names, rng.uniform(0, 1, len(names)).tolist()))
+            episode = dict(zip(names, rng.uniform(0, 1, len(names)).tolist()))
+            return {"explore_steps": int(rng.integers(1_000, 90_000)),
+                    "exploration": {"explore": {"inside": inside, "contacts_per_1000": float(rng.uniform(0, 90))},
+                                    "episode": {"inside": episode, "contacts_per_1000": float(rng.uniform(0, 90))}}}
+
+        arms[f"a drawn arm with {predators} predators"] = [summary() for _ in range(int(rng.integers(3, 12)))]
+    return phase_data_cases(arms)
+
+
+def welch_interval_cases(pairs) -> list[Case]:
+    cases = []
+    for label, a, b, confidence in pairs:
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        d = x.mean() - y.mean()
+        se = math.sqrt(x.var(ddof=1) / len(x) + y.var(ddof=1) / len(y))
+        q = (1 + confidence) / 2
+        low, high = statistics.welch_interval(a, b, confidence)
+        hints = [("the degrees of freedom are n_a + n_b - 2 (Student's): Welch's are the Welch-Satterthwaite ones",
+                  (d - stats.t.ppf(q, len(x) + len(y) - 2) * se, d + stats.t.ppf(q, len(x) + len(y) - 2) * se)),
+                 ("this uses the normal quantile: Welch's interval uses t on the Welch-Satterthwaite degrees of freedom",
+                  (d - stats.norm.ppf(q) * se, d + stats.norm.ppf(q) * se)),
+                 ("this is the interval of mean(b) - mean(a): the difference is the first minus the second", (-high, -low)),
+                 ("the quantile is one-sided: a two-sided interval at confidence c uses t at (1 + c) / 2",
+                  statistics.welch_interval(a, b, 2 * confidence - 1)),
+                 ("is the confidence written in as 95% instead of read from the argument?",
+                  statistics.welch_interval(a, b, 0.95))]
+        cases.append(Case(f"{label} ({len(x)} and {len(y)} seeds, confidence {confidence:.3g})",
+                          (list(a), list(b), confidence), (low, high), hints))
+    return cases
+
+
+def check_welch_interval(welch_interval, data) -> bool:
+    """``welch_interval(a, b, confidence) -> (low, high)``: the confidence interval of mean(a) - mean(b) that Welch's
+    test implies, checked on experiment 5's primary comparison at 95%, and on experiment 4's at 90%, with unequal
+    group sizes."""
+    catches5 = {label: [s["test"]["contacts_per_episode"] for s in _summaries(Path(data) / "exp5" / folder)]
+                for label, folder in (("Go-Explore (live)", "ge_live"), ("End-state continuation", "continuation"))}
+    catches4 = _exp4_catches(data)
+    pairs = [("experiment 5: Go-Explore (live) against the end-state continuation", catches5["Go-Explore (live)"],
+              catches5["End-state continuation"], 0.95),
+             ("experiment 4: Go-Explore (live), its first 12 seeds, against MADDPG", catches4["Go-Explore (live)"][:12],
+              catches4["MADDPG"], 0.9)]
+    return _done("welch_interval", welch_interval, welch_interval_cases(pairs),
+                 (statistics.welch_interval, statistics.compare_seeds), rtol=1e-6,
+                 right=f"Welch's interval matches the kit's for {len(pairs)} comparisons of committed runs")
+
+
+def welch_interval_drawn(rng) -> list[Case]:
+    return welch_interval_cases([(f"drawn groups {k}", *_groups(rng), float(rng.uniform(0.8, 0.99))) for k in range(3)])
+
+
+# -- both kinds of run: the notebook's check, and the grading's hidden one --------------------------
+def _done(name: str, fn, cases: list[Case], refused=(), right: str = "", **tolerances) -> bool:
+    """A visible check: False for a stub (it raised NotWritten first), else the line that says it is right."""
+    if checked(name, fn, cases, refused, **tolerances) is NOT_WRITTEN:
+        return False
+    return correct(name, right, fn)
+
+
+DRAWN = {"welch_p": (welch_p_drawn, (statistics.compare_seeds, statistics.welch_interval), {"rtol": 1e-6}),
+         "iqm": (iqm_drawn, (statistics.iqm,), {"rtol": 1e-9}),
+         "probability_of_improvement": (probability_of_improvement_drawn, (statistics.probability_of_improvement,),
+                                        {"rtol": 1e-9}),
+         "smallest_detectable": (smallest_detectable_drawn, (statistics.smallest_detectable_difference,
+                                                             statistics.power_two_sample, statistics.compare_seeds),
+                                 {"rtol": 1e-5}),
+         "t_interval": (t_interval_drawn, (statistics.t_interval, statistics.ci95), {"rtol": 1e-6}),
+         "count_updates": (count_updates_drawn, (), {"rtol": 0, "atol": 0, "hint_rtol": 0}),
+         "return_split": (return_split_drawn, (role_returns,), {"rtol": 1e-9, "atol": 1e-9}),
+         "buffer_share": (buffer_share_drawn, (), {"rtol": 1e-9}),
+         "min_rank_p": (min_rank_p_drawn, (), {"rtol": 1e-9, "atol": 1e-300}),
+         "phase_data": (phase_data_drawn, (exp4_report.phase_contents,), {"rtol": 1e-9}),
+         "welch_interval": (welch_interval_drawn, (statistics.welch_interval, statistics.compare_seeds), {"rtol": 1e-6})}
+"""Each exercise's drawn cases, the kit's answers refused while they run, and the tolerances (the hidden checks)."""
+
+
+def recheck_drawn(name: str, fn, seed: int) -> None:
+    """Exercise ``name``'s function checked again on cases drawn from ``seed`` (raises CheckFailed when wrong or
+    not written)."""
+    draw, refused, tolerances = DRAWN[name]
+    if name == "phase_data":
+        fn = _as_phase_tuple(fn)
+    if checked(name, fn, draw(np.random.default_rng([seed, 11, len(name)])), refused, **tolerances) is NOT_WRITTEN:
+        raise CheckFailed(f"{name}: not written yet")

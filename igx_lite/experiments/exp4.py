@@ -204,11 +204,14 @@ def write_exp4_recordings(folder: Path) -> list[Path]:
 
 
 def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: Path, seeds: int, smoke: bool,
-             workers: int, executor=None, progress: bool = True, batch_seeds: int | None = 1, **extra) -> dict:
+             workers: int, executor=None, progress: bool = True, batch_seeds: int | None = 1, shown=None,
+             **extra) -> dict:
     """Train the runs of an experiment of arms (4 and 5) that ``folder`` lacks, holding its lock, on ``executor``
     (else a local process pool of ``workers``), after saying how long that should take; then write its measures,
     analysis (:func:`analyse_arms`) and provenance: ``results.md``, then ``results.json`` last. ``extra``: more
-    entries of the record (experiment 5's ``first_seed``, also named in the up-front line)."""
+    entries of the record (experiment 5's ``first_seed``, also named in the up-front line). ``shown``: how the record
+    is shown in ``results.md`` (experiment 5's arms renamed after the results, :func:`igx_lite.experiments.exp5.relabel`;
+    ``results.json`` keeps the registered labels)."""
     workers = getattr(executor, "cpus", workers)  # a cluster runs as many at once as it has CPUs
     batched = batch_seeds != 1
     todo, left = sum(not (s.out / SUMMARY).exists() for s in specs), estimate_seconds(specs, workers, batched)
@@ -227,7 +230,7 @@ def run_arms(name: str, specs: list[RunSpec], arms, primary, secondary, folder: 
                   "analysis": analyse_arms(measures, primary, secondary),
                   "sweep_seconds": round(time.perf_counter() - start, 1),
                   "provenance": runs_provenance([read_summary(s.out) for s in specs])}  # who trained the runs, where
-        text = format_exp4(record)
+        text = format_exp4(shown(record) if shown else record)
         # Rewritten only when a number changed: a rebuild on complete runs leaves both files as they are
         # (with the sweep_seconds of the sweep that trained them).
         write_if_changed(folder / "results.md", (text + "\n").encode())

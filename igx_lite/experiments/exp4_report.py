@@ -112,6 +112,17 @@ def interval_reading(low: float, high: float) -> str:
     return f"it rules out a gain larger than {high:.1f} and a loss larger than {-low:.1f} catches per episode"
 
 
+def phase_contents(summaries: list[dict]) -> dict[str, float]:
+    """What one arm's exploration phases held, from its runs' summaries, each a mean over the runs: the phase
+    transitions a run added (``explore_steps``), the share of phase steps in which a predator was inside the arena
+    (each run's mean over its predators, ``exploration.explore.inside``), and the contacts per 1,000 phase steps."""
+    phases = [s["exploration"]["explore"] for s in summaries]
+    return {"transitions": float(np.mean([s["explore_steps"] for s in summaries])),
+            "inside": float(np.mean([np.mean([v for k, v in e["inside"].items() if k.startswith("adversary")])
+                                     for e in phases])),
+            "contacts_per_1000": float(np.mean([e["contacts_per_1000"] for e in phases]))}
+
+
 def exp4_reading(record: dict, data: str | Path, arms=None, name: str = "exp4") -> str:
     """What an experiment's arms can and cannot show, computed from ``results.json`` and the runs' summaries in
     ``data/name``: the primary comparison's interval, the data each arm learnt from, what the phases met, who
@@ -135,11 +146,10 @@ def exp4_reading(record: dict, data: str | Path, arms=None, name: str = "exp4") 
         summaries = [read_json(folder / arm.folder / f"seed_{m['seed']}" / "summary.json") for m in measures[arm.label]]
         stored = np.mean([s["env_steps"] + s["explore_steps"] for s in summaries])
         updates = np.mean([s["updates"] for s in summaries])
-        phases = [s["exploration"]["explore"] for s in summaries if "explore" in s["exploration"]]
         episodes = [s["exploration"]["episode"] for s in summaries]
-        met = (f"phases: predators inside the arena {np.mean([np.mean([v for k, v in e['inside'].items() if k.startswith('adversary')]) for e in phases]):.0%}"
-               f" of phase steps, {np.mean([e['contacts_per_1000'] for e in phases]):.1f} contacts per 1,000 phase steps"
-               if phases else "no phases")
+        phases = phase_contents(summaries) if any("explore" in s["exploration"] for s in summaries) else None
+        met = (f"phases: predators inside the arena {phases['inside']:.0%} of phase steps, "
+               f"{phases['contacts_per_1000']:.1f} contacts per 1,000 phase steps" if phases else "no phases")
         g = arm_config(arm, 0).goexplore
         prey = ("" if arm.method not in ("ge", "igx") else
                 "; the prey acts at random in every phase" if g.explore_policy == "random" else

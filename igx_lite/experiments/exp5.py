@@ -82,7 +82,7 @@ def reproduce_exp5(out: str | Path = "data", seeds: int = SEEDS, workers: int = 
     out = Path(out)
     specs = exp5_specs(out, seeds, smoke)
     return run_arms("exp5", specs, ARMS, PRIMARY, SECONDARY, out / "exp5", seeds, smoke, workers, executor, progress,
-                    batch_seeds=batch_seeds, first_seed=FIRST_SEED)
+                    batch_seeds=batch_seeds, shown=relabel, first_seed=FIRST_SEED)
 
 
 LABELS = {"Matched continuation": "End-state continuation"}

@@ -104,3 +104,11 @@ def ci95(values) -> tuple[float, float]:
     if len(x) < 2:
         return float(x.mean()), float("nan")
     return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def t_interval(values, confidence: float = 0.95) -> tuple[float, float]:
+    """The ``confidence`` interval of the mean of ``values`` (Student's t on n - 1 degrees of freedom,
+    ``scipy.stats.t.interval``): the interval whose overlap decides "shown" in notebooks 04-06."""
+    x = np.asarray(values, dtype=float)
+    low, high = stats.t.interval(confidence, len(x) - 1, loc=x.mean(), scale=x.std(ddof=1) / math.sqrt(len(x)))
+    return float(low), float(high)

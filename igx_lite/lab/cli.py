@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_recheck_command(commands)
     add_student_command(commands)
     add_grade_command(commands)
+    add_site_command(commands)
     return parser
 
 
@@ -175,6 +176,28 @@ def add_student_command(commands) -> None:
         "nbgrader's generate_assignment writes the student edition from them: each solution replaced by "
         "`raise NotImplementedError`, the check cells read-only, every output cleared.")
     student.add_argument("--out", default="student", help="folder for the student notebooks (default: student, git-ignored)")
+
+
+def add_site_command(commands) -> None:
+    """``site``: the course as a static website."""
+    site = commands.add_parser(
+        "site", help="build the course's website from the committed notebooks and docs/ (offline, no solutions)",
+        description="Sphinx with MyST-NB and the Furo theme: one page per notebook with its stored outputs and "
+        "figures (nothing is executed), the course's pages, the schedule first; MathJax from a local copy, so it "
+        "builds and reads with no network. Solutions, model answers and hidden tests are left out.")
+    site.add_argument("--out", default="site", help="folder for the website (default: site, git-ignored); open "
+                      "OUT/index.html in a browser")
+
+
+def site_command(args: argparse.Namespace) -> int:
+    from igx_lite.course.site import build_site
+
+    out = Path(args.out)
+    if out.is_dir() and any(out.iterdir()) and not (out / ".buildinfo").exists():
+        raise FileError(f"--out {args.out} holds files that `site` did not write: choose a new folder, or empty it")
+    index = build_site(out)
+    print(f"the course's website: {index} (open it in a browser; it needs no network)")
+    return 0
 
 
 def add_grade_command(commands) -> None:
@@ -408,7 +431,8 @@ COMMANDS = {"bench": lambda args, parser: bench_command(args), "train": train_co
             "reproduce": lambda args, parser: reproduce_command(args),
             "recheck": lambda args, parser: recheck_command(args),
             "student": lambda args, parser: student_command(args),
-            "grade": lambda args, parser: grade_command(args)}
+            "grade": lambda args, parser: grade_command(args),
+            "site": lambda args, parser: site_command(args)}
 
 
 def main(argv: list[str] | None = None) -> int:
