@@ -415,8 +415,11 @@ def test_ctrl_c_during_training_says_in_one_line_how_to_go_on_and_the_run_resume
 
     out = tmp_path / "run"
     args = ["--episodes", "400", *SMALL_ARGS[2:]]
+    # As from a terminal: Ctrl-C's signal acts. A job a non-interactive shell starts in the background inherits
+    # SIGINT ignored, and then Python installs no KeyboardInterrupt handler at all.
     process = subprocess.Popen([sys.executable, "-m", "igx_lite", "train", "--method", "maddpg", "--out", str(out), *args],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
