@@ -49,6 +49,15 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
                 assert got.source == was.source
 
 
+def test_the_student_edition_speaks_to_the_student(student):
+    """No cell of it points to the instructor's copy or to outputs it does not hold."""
+    out, written = student
+    for path in written:
+        for cell in nbformat.read(path, as_version=4).cells:
+            for phrase in ("instructor edition", "stored in this file", "BEGIN SOLUTION"):
+                assert phrase not in cell.source, (path.name, phrase, cell.source[:200])
+
+
 def test_the_student_edition_with_nothing_filled_in_fails_every_check_as_not_written_and_nothing_else(student,
                                                                                                     monkeypatch, tmp_path):
     """Run top to bottom (errors allowed, as a student's "run all" is not), every check cell fails saying its
