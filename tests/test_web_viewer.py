@@ -335,3 +335,24 @@ def test_every_notebook_viewer_cell_runs_with_show_viewer_on(monkeypatch):
         widgets = [o for o in outputs if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
         assert len(widgets) == 1, (path.name, outputs)
     assert found == {"00_the_game.ipynb": 1, "03_go_explore.ipynb": 2, "07_experiment4.ipynb": 1}, found
+
+
+def test_the_inline_viewer_picks_where_its_assets_come_from_and_a_hub_gets_them_inside_the_widget():
+    """On a JupyterHub (its variables set in every user's server) the browser is elsewhere: ``inline``; on one's own
+    machine ``serve-local``; a setting of RERUN_NOTEBOOK_ASSET wins; never rerun-notebook's own default (the internet).
+    In a fresh process on a hub, the widget module then holds its JavaScript itself, not a localhost URL."""
+    from igx_lite.viz.viewer import widget_assets
+
+    assert widget_assets({})[0] == "serve-local"
+    assert widget_assets({"JUPYTERHUB_SERVICE_PREFIX": "/user/ada/"})[0] == "inline"
+    assert widget_assets({"JUPYTERHUB_API_URL": "http://127.0.0.1:8081/hub/api",
+                          "RERUN_NOTEBOOK_ASSET": "serve-local"}) == ("serve-local", "RERUN_NOTEBOOK_ASSET is set")
+    code = ("import os\nfrom igx_lite.viz.viewer import widget_assets\n"
+            "os.environ['RERUN_NOTEBOOK_ASSET'] = widget_assets()[0]\nimport rerun_notebook\n"
+            "print(rerun_notebook.ASSET_ENV, isinstance(rerun_notebook.ESM_MOD, str) and "
+            "rerun_notebook.ESM_MOD.startswith('http'), len(rerun_notebook.ESM_MOD) > 1_000_000)")
+    env = {k: v for k, v in os.environ.items() if k != "RERUN_NOTEBOOK_ASSET"}
+    done = subprocess.run([sys.executable, "-c", code], env={**env, "JUPYTERHUB_SERVICE_PREFIX": "/user/ada/"},
+                          capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().splitlines()[-1] == "inline False True"  # the assets inside, no URL to fetch

@@ -69,6 +69,26 @@ def serve_web(path: str | Path, wait: float = 30.0):
         server.wait(timeout=10)
 
 
+ASSET_VARIABLE = "RERUN_NOTEBOOK_ASSET"
+HUB_VARIABLES = ("JUPYTERHUB_SERVICE_PREFIX", "JUPYTERHUB_API_URL")
+"""What JupyterHub sets in every user's server: there the browser is on another machine than the kernel."""
+
+
+def widget_assets(environ=None) -> tuple[str, str]:
+    """Where the inline viewer's JavaScript and Wasm come from (rerun-notebook's ``RERUN_NOTEBOOK_ASSET``), and why.
+
+    As set, when it is set. On a JupyterHub, ``inline``: the assets travel inside the widget (about 23 MB per
+    kernel, some seconds to load once), so a browser anywhere shows it. Elsewhere ``serve-local``: a small server
+    in the kernel on localhost, which only a browser on the kernel's machine reaches (a laptop, JupyterLab on
+    one's own machine). Never rerun-notebook's own default, which loads them from the internet."""
+    environ = os.environ if environ is None else environ
+    if environ.get(ASSET_VARIABLE):
+        return environ[ASSET_VARIABLE], f"{ASSET_VARIABLE} is set"
+    if any(environ.get(v) for v in HUB_VARIABLES):
+        return "inline", "on a JupyterHub the browser is not on this machine: the assets go inside the widget"
+    return "serve-local", "served from this kernel on localhost, for a browser on this machine"
+
+
 def show_inline(path: str | Path, width: int | str = "auto", height: int = 720, when: tuple[str, int] | None = None):
     """Display the viewer widget in a notebook cell, showing the recording in ``path`` with its stored layout;
     ``when`` = (timeline, time) puts the time cursor there, paused (e.g. ``("episode", 250)``). Returns the widget.
@@ -76,12 +96,20 @@ def show_inline(path: str | Path, width: int | str = "auto", height: int = 720, 
     The file's bytes go to the widget of ``rerun-notebook`` as they are (``Viewer.send_rrd``), so the file is
     the widget's only recording and its stored blueprint is the active one; logging it through a recording
     stream instead would add an empty recording of its own, whose automatic layout would open first. The
-    widget's JavaScript comes from this environment (``RERUN_NOTEBOOK_ASSET=serve-local``), not from the
-    internet. Never commit the cell's output."""
+    widget's JavaScript comes from this environment, not from the internet: :func:`widget_assets` picks how (one
+    line says which; ``RERUN_NOTEBOOK_ASSET`` chooses, before the first viewer of a kernel). Never commit the
+    cell's output."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such recording")
-    os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
+    mode, why = widget_assets()
+    loaded = sys.modules.get("rerun_notebook")
+    if loaded is not None and loaded.ASSET_ENV != mode:  # rerun-notebook reads the setting once, at import
+        print(f"viewer assets: {loaded.ASSET_ENV} (chosen when this kernel first loaded the viewer; restart the "
+              f"kernel to use {mode})")
+    else:
+        os.environ[ASSET_VARIABLE] = mode
+        print(f"viewer assets: {mode} ({why}; {ASSET_VARIABLE} chooses)")
     from IPython.display import display
     from rerun_notebook import Viewer
 
