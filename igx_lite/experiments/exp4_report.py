@@ -106,9 +106,9 @@ def learned_then_collapsed(curve) -> bool:
 def interval_reading(low: float, high: float) -> str:
     """What a 95% interval [low, high] for a difference a - b (catches per episode) rules out, in words."""
     if low > 0:
-        return f"a gain of {low:.1f} to {high:.1f} catches per episode; it rules out no gain and any loss"
+        return f"a gain of {low:.1f} to {high:.1f} catches per episode; it rules out a difference of zero and any loss"
     if high < 0:
-        return f"a loss of {-high:.1f} to {-low:.1f} catches per episode; it rules out no loss and any gain"
+        return f"a loss of {-high:.1f} to {-low:.1f} catches per episode; it rules out a difference of zero and any gain"
     return f"it rules out a gain larger than {high:.1f} and a loss larger than {-low:.1f} catches per episode"
 
 
