@@ -17,6 +17,7 @@ exercise is filled in. Each check cell is an autograded test cell with points in
 from __future__ import annotations
 
 import linecache
+import re
 import shutil
 import subprocess
 import sys
@@ -49,6 +50,12 @@ def solution_cells(notebook: Path) -> list[nbformat.NotebookNode]:
     """The code cells of ``notebook`` that nbgrader's metadata marks as solutions."""
     nb = nbformat.read(notebook, as_version=4)
     return [c for c in nb.cells if c.cell_type == "code" and c.metadata.get("nbgrader", {}).get("solution")]
+
+
+def defined_functions(notebook: Path, grade_id: str) -> list[str]:
+    """The functions that ``notebook``'s solution cell ``grade_id`` defines, in order (none if it has no such cell)."""
+    return [name for cell in solution_cells(notebook) if cell.metadata["nbgrader"].get("grade_id") == grade_id
+            for name in re.findall(r"^def (\w+)", cell.source, flags=re.M)]
 
 
 def answer_cells(notebook: Path) -> list[nbformat.NotebookNode]:

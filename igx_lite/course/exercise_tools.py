@@ -279,6 +279,15 @@ def on_second(name: str, check, what: str) -> None:
                              "in as a number instead of read from the config or the inputs?") from None
 
 
+def checked_twice(name: str, fn, run, defaults, second, what: str, right: str) -> bool:
+    """``run(fn, fixture)`` on the defaults' fixture, then on the second configuration's (``what``); False while
+    ``fn`` is not written yet, else the line that says it is right (:func:`correct`)."""
+    if run(fn, defaults()) is NOT_WRITTEN:
+        return False
+    on_second(name, lambda: run(fn, second()), what)
+    return correct(name, right, fn)
+
+
 def correct(name: str, what: str, fn=None) -> bool:
     """Say that ``fn`` passed; and say so when ``fn`` is the instructor edition's solution, not a student's."""
     if fn is not None and is_instructor_solution(fn):

@@ -30,22 +30,13 @@ from torch import nn
 
 from igx_lite.course.exercise_tools import (ATOL, NAMES, NOT_WRITTEN, PHASES, RTOL, SECOND_BATCH, SECOND_GOEXPLORE,
                                             SECOND_ICM, SECOND_ICM_LOSS, SECOND_MADDPG, CheckFailed, agents_reached,
-                                            blocked, call, compare, correct, expect_tensor, goexplore_fixture, grad_gap,
-                                            grad_scale, gradients, icm_fixture, maddpg_fixture, on_second, reach,
+                                            blocked, call, checked_twice, compare, expect_tensor, goexplore_fixture,
+                                            grad_gap, grad_scale, gradients, icm_fixture, maddpg_fixture, reach,
                                             with_generator)
 from igx_lite.env import N_ACTIONS, GameState
 from igx_lite.goexplore import GoExplore
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
-
-
-def checked_twice(name: str, fn, run, defaults, second, what: str, right: str) -> bool:
-    """``run(fn, fixture)`` on the defaults' fixture, then on the second configuration's (``what``); False while
-    ``fn`` is not written yet, else the line that says it is right (:func:`correct`)."""
-    if run(fn, defaults()) is NOT_WRITTEN:
-        return False
-    on_second(name, lambda: run(fn, second()), what)
-    return correct(name, right, fn)
 
 
 # -- notebook 01: the critic ----------------------------------------------------------------

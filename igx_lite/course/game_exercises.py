@@ -15,7 +15,8 @@ import math
 
 import numpy as np
 
-from igx_lite.course.exercise_tools import ATOL, NOT_WRITTEN, RTOL, CheckFailed, blocked, call, correct, on_second
+from igx_lite.course.exercise_tools import (ATOL, NOT_WRITTEN, RTOL, CheckFailed, blocked, call, code_refused, correct,
+                                            on_second)
 from igx_lite.env import GameConfig, TagGame, boundary_penalty
 from igx_lite.rollout import random_policy
 
@@ -25,30 +26,13 @@ as a number passes."""
 STATES = 40
 """World states (random play from a few resets) each check of the observation runs on."""
 
-_PENALTY = boundary_penalty  # the library's function object, whose code is swapped while a check runs
-_PENALTY_CODE = boundary_penalty.__code__
-
-
-_REFUSAL = [""]
-"""The message of the refusal in force (the swapped-in code reads it: a function's code carries no closure)."""
-
-
-def _refuse(x):  # runs as igx_lite.env.boundary_penalty, with that module's globals: it names only builtins
-    tools = __import__("igx_lite.course.exercise_tools", fromlist=["ShortcutError"])
-    raise tools.ShortcutError(__import__("igx_lite.course.game_exercises", fromlist=["_REFUSAL"])._REFUSAL[0])
-
-
 @contextlib.contextmanager
 def penalty_refused(name: str):
     """While inside, ``igx_lite.env.boundary_penalty`` refuses, under whatever name it was imported (its code is
-    replaced, and every alias is the same function object; the game's ``rewards`` calls it too). Restored after."""
-    _REFUSAL[0] = (f"{name}: it calls igx_lite.env.boundary_penalty (or the game's rewards), the library's own "
-                   "answer to this exercise: write eq. (0.3) yourself, with numpy")
-    _PENALTY.__code__ = _refuse.__code__
-    try:
+    replaced, :func:`igx_lite.course.exercise_tools.code_refused`; the game's ``rewards`` calls it too)."""
+    with code_refused({boundary_penalty: f"{name}: it calls igx_lite.env.boundary_penalty (or the game's rewards), "
+                                         "the library's own answer to this exercise: write eq. (0.3) yourself, with numpy"}):
         yield
-    finally:
-        _PENALTY.__code__ = _PENALTY_CODE
 
 
 def reference_penalties(xy: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ levels, budgets, summaries with other numbers of predators (:data:`igx_lite.cour
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -36,12 +37,6 @@ TIMEOUT = 300
 """Seconds one hidden recheck may take (the exploration phase's, the longest, takes a few on 2 cores)."""
 SEED_VARIABLE = "IGX_HIDDEN_SEED"
 DEPENDS = {"explore_phase": ("selection_weights",)}
-READ = {"smallest_detectable": ("smallest_detectable",), "t_interval": ("t_interval",),
-        "count_updates": ("count_updates",), "return_split": ("return_split",), "buffer_share": ("buffer_share",),
-        "min_rank_p": ("min_rank_p",), "welch_p_and_iqm": ("welch_p", "iqm"),
-        "probability_of_improvement": ("probability_of_improvement",), "phase_data": ("phase_data",),
-        "welch_interval": ("welch_interval",)}
-"""The exercise cells of notebooks 04-08 (by grade id) and the functions each defines, rechecked on drawn data."""
 """Exercises that call an earlier exercise's function: it is the reference's in the recheck."""
 
 
@@ -96,7 +91,7 @@ def run_cell(path: Path, grade_id: str) -> str:
     import nbformat
 
     from igx_lite.course import exercise_tools, exercises, game_exercises, reading
-    from igx_lite.course.editions import instructor_solutions
+    from igx_lite.course.editions import defined_functions, instructor_solutions, notebooks_folder
     from igx_lite.course.exercise_tools import goexplore_fixture, icm_fixture, maddpg_fixture
 
     cells = [c for c in nbformat.read(path, as_version=4).cells
@@ -136,12 +131,10 @@ def run_cell(path: Path, grade_id: str) -> str:
                                lambda: goexplore_fixture(config["goexplore"]))],
         "explore_phase": [(exercises._explore_phase, "explore_phase", lambda: goexplore_fixture(config["goexplore"]))],
     }
-    for name in READ.get(grade_id, ()):
-        if name not in namespace or not callable(namespace[name]):
-            raise CheckFailed(f"{name}: the exercise cell does not define it")
-        runs[grade_id] = runs.get(grade_id, []) + [
-            (lambda fn, _seed, _name=name: reading.recheck_drawn(_name, fn, _seed), name, lambda: seed)]
-    if grade_id not in runs:
+    if grade_id not in runs:  # an exercise of notebooks 04-08: each function its cell defines, on drawn data
+        runs[grade_id] = [(functools.partial(reading.recheck_drawn, name), name, lambda: seed)
+                          for name in defined_functions(notebooks_folder() / path.name, grade_id) if name in reading.DRAWN]
+    if not runs[grade_id]:
         raise CheckFailed(f"{grade_id}: no hidden check for this exercise")
     for run, name, fixture in runs[grade_id]:
         if name not in namespace or not callable(namespace[name]):

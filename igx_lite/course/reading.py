@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
-from igx_lite.course.exercise_tools import NOT_WRITTEN, CheckFailed, call, code_refused, correct
+from igx_lite.course.exercise_tools import NOT_WRITTEN, CheckFailed, call, checked_twice, code_refused, correct
 from igx_lite.evaluate import role_returns
 from igx_lite.experiments import exp4_report, statistics
 from igx_lite.experiments.exp4 import ARMS
@@ -63,6 +63,12 @@ def checked(name: str, fn, cases: list[Case], refused=(), rtol: float = 1e-6, at
             got = call(name, fn, *case.args)
         if got is NOT_WRITTEN:
             return NOT_WRITTEN
+        if isinstance(case.expected, dict):  # named numbers: the same names, then their values in that order
+            keys = tuple(case.expected)
+            if not isinstance(got, dict) or set(got) != set(keys):
+                raise CheckFailed(f"{name}: expected a dict with the keys {', '.join(keys)}, got {got!r}")
+            got, case = tuple(got[k] for k in keys), case._replace(
+                expected=tuple(case.expected[k] for k in keys), hints=[(c, tuple(h[k] for k in keys)) for c, h in case.hints])
         values = _as_numbers(got, case.expected)
         if values is None:
             raise CheckFailed(f"{name}: wrong type for {case.label}: expected {_shape_text(case.expected)}, got {got!r}")
@@ -137,8 +143,8 @@ def check_welch_p(welch_p, data) -> bool:
     pairs = [(f"{a} against {b}", catches[a], catches[b])
              for a, b in (("Go-Explore (live)", "MADDPG"), ("I-Go-Explore (live)", "ICM (live)"))]
     pairs.append(("ICM (live), 30 seeds, against MADDPG, its first 17", catches["ICM (live)"], catches["MADDPG"][:17]))
-    return _done("welch_p", welch_p, welch_p_cases(pairs), (statistics.compare_seeds, statistics.welch_interval),
-                 rtol=1e-6, right=f"Welch's p matches the kit's on experiment 4's committed runs, {len(pairs)} pairs")
+    return _done("welch_p", welch_p, welch_p_cases(pairs),
+                 right=f"Welch's p matches the kit's on experiment 4's committed runs, {len(pairs)} pairs")
 
 
 def welch_p_drawn(rng) -> list[Case]:
@@ -164,7 +170,7 @@ def check_iqm(iqm, data) -> bool:
     checked on every arm of experiment 4's committed runs and on a group whose size is not a multiple of 4."""
     groups = dict(_exp4_catches(data))
     groups["MADDPG, its first 13 seeds"] = groups["MADDPG"][:13]
-    return _done("iqm", iqm, iqm_cases(groups), (statistics.iqm,), rtol=1e-9,
+    return _done("iqm", iqm, iqm_cases(groups),
                  right=f"the IQM matches the kit's on {len(groups)} groups of experiment 4's seeds")
 
 
@@ -202,7 +208,6 @@ def check_probability_of_improvement(probability_of_improvement, data) -> bool:
              ("Go-Explore (live) against MADDPG, catches rounded (ties)", rounded["Go-Explore (live)"], rounded["MADDPG"]),
              ("ICM (live), its first 11 seeds, against MADDPG, rounded", rounded["ICM (live)"][:11], rounded["MADDPG"])]
     return _done("probability_of_improvement", probability_of_improvement, probability_of_improvement_cases(pairs),
-                 (statistics.probability_of_improvement,), rtol=1e-9,
                  right=f"it matches the kit's on {len(pairs)} pairs of experiment 4's arms, ties included")
 
 
@@ -253,8 +258,7 @@ def check_smallest_detectable(smallest_detectable, data) -> bool:
             ("the same spread, 5 and 3 seeds, alpha 0.01, power 0.9", _pooled_sd(igx, icm), 5, 3, 0.01, 0.9),
             ("experiment 4's catches, Go-Explore (live) against MADDPG",
              _pooled_sd(exp4["Go-Explore (live)"], exp4["MADDPG"]), 30, 30, 0.05, 0.8)]
-    refused = (statistics.smallest_detectable_difference, statistics.power_two_sample, statistics.compare_seeds)
-    return _done("smallest_detectable", smallest_detectable, smallest_detectable_cases(rows), refused, rtol=1e-5,
+    return _done("smallest_detectable", smallest_detectable, smallest_detectable_cases(rows),
                  right=f"the smallest detectable difference matches the kit's in {len(rows)} cases from the committed runs")
 
 
@@ -307,8 +311,8 @@ def check_t_interval(t_interval, data) -> bool:
               for g in ("long_maddpg", "long_icm", "long_igx50")]
     groups.append(("experiment 1's long_icm prey", _exp1_prey_returns(data, "long_icm"), 0.9))
     groups.append(("experiment 4's MADDPG catches, its first 7 seeds", _exp4_catches(data)["MADDPG"][:7], 0.99))
-    return _done("t_interval", t_interval, t_interval_cases(groups), (statistics.t_interval, statistics.ci95),
-                 rtol=1e-6, right=f"the interval matches the kit's for {len(groups)} groups of committed runs")
+    return _done("t_interval", t_interval, t_interval_cases(groups),
+                 right=f"the interval matches the kit's for {len(groups)} groups of committed runs")
 
 
 def t_interval_drawn(rng) -> list[Case]:
@@ -392,16 +396,9 @@ def check_count_updates(count_updates, data) -> bool:
     run group of the default regime (experiments 1-3, long and short episodes, with and without phases), then of the
     per-step regime (a gradient step at every step)."""
     default, per_step = (_recorded_budgets(Path(data) / folder) for folder in ("default", "per-step"))
-    name = "count_updates"
-    from igx_lite.course.exercise_tools import on_second
-
-    exact = {"rtol": 0, "atol": 0, "hint_rtol": 0}  # a count: right or wrong, and a hint only when it is the count
-    if checked(name, count_updates, count_updates_cases(default), **exact) is NOT_WRITTEN:
-        return False
-    on_second(name, lambda: checked(name, count_updates, count_updates_cases(per_step), **exact),
-              "the per-step regime's runs")
-    return correct(name, f"it matches the trainer's own count for {len(default)} run groups of the default regime and "
-                   f"{len(per_step)} of the per-step regime", count_updates)
+    return _twice("count_updates", count_updates, count_updates_cases(default), count_updates_cases(per_step),
+                  "the per-step regime's runs", f"it matches the trainer's own count for {len(default)} run groups of "
+                  f"the default regime and {len(per_step)} of the per-step regime")
 
 
 def count_updates_drawn(rng) -> list[Case]:
@@ -440,15 +437,9 @@ def check_return_split(return_split, data) -> bool:
     contacts per episode and the prey's boundary penalty per episode, checked against what the test measured
     directly (every committed run of experiments 1-3, then of experiment 4)."""
     runs_1_3, runs_4 = _measured_splits(Path(data) / "default"), _measured_splits(Path(data) / "exp4")
-    name = "return_split"
-    from igx_lite.course.exercise_tools import on_second
-
-    if checked(name, return_split, return_split_cases(runs_1_3), (role_returns,), rtol=1e-9, atol=1e-9) is NOT_WRITTEN:
-        return False
-    on_second(name, lambda: checked(name, return_split, return_split_cases(runs_4), (role_returns,), rtol=1e-9,
-                                    atol=1e-9), "experiment 4's runs")
-    return correct(name, f"contacts and penalty match what the test measured in {len(runs_1_3) + len(runs_4)} runs",
-                   return_split)
+    return _twice("return_split", return_split, return_split_cases(runs_1_3), return_split_cases(runs_4),
+                  "experiment 4's runs",
+                  f"contacts and penalty match what the test measured in {len(runs_1_3) + len(runs_4)} runs")
 
 
 def return_split_drawn(rng) -> list[Case]:
@@ -484,15 +475,9 @@ def check_buffer_share(buffer_share, data) -> bool:
     experiment 5's live runs, whose phases end early."""
     exp3 = _phase_runs(Path(data) / "default", ("long_igx10", "long_igx50", "short_igx10"))
     exp5 = _phase_runs(Path(data) / "exp5", ("ge_live", "continuation"))
-    name = "buffer_share"
-    from igx_lite.course.exercise_tools import on_second
-
-    if checked(name, buffer_share, buffer_share_cases(exp3), rtol=1e-9) is NOT_WRITTEN:
-        return False
-    on_second(name, lambda: checked(name, buffer_share, buffer_share_cases(exp5), rtol=1e-9),
-              "experiment 5's runs, whose phases end early")
-    return correct(name, f"the share matches in {len(exp3)} runs of experiment 3 and {len(exp5)} of experiment 5",
-                   buffer_share)
+    return _twice("buffer_share", buffer_share, buffer_share_cases(exp3), buffer_share_cases(exp5),
+                  "experiment 5's runs, whose phases end early",
+                  f"the share matches in {len(exp3)} runs of experiment 3 and {len(exp5)} of experiment 5")
 
 
 def buffer_share_drawn(rng) -> list[Case]:
@@ -529,7 +514,7 @@ def check_min_rank_p(min_rank_p, data=None) -> bool:
     side), of a 3-seed pilot, of unequal groups, and of experiment 4 (30 a side)."""
     sizes = [("experiments 1-3", 5, 5), ("a 3-seed pilot", 3, 3), ("unequal groups", 5, 3), ("two seeds a side", 2, 2),
              ("unequal groups", 4, 7), ("experiment 4", 30, 30)]
-    return _done("min_rank_p", min_rank_p, min_rank_p_cases(sizes), rtol=1e-9, atol=1e-300,
+    return _done("min_rank_p", min_rank_p, min_rank_p_cases(sizes),
                  right=f"it matches scipy's exact Mann-Whitney test at {len(sizes)} group sizes")
 
 
@@ -547,29 +532,13 @@ def phase_data_cases(arms: dict) -> list[Case]:
         episode_inside = float(np.mean([np.mean([v for k, v in s["exploration"]["episode"]["inside"].items()
                                                   if k.startswith("adversary")]) for s in summaries]))
         total = float(np.sum([s["explore_steps"] for s in summaries]))
-        keys = ("transitions", "inside", "contacts_per_1000")
         hints = [("the prey is in the inside share: the question is where the predators were (adversary_*)",
-                  (expected["transitions"], everyone, expected["contacts_per_1000"])),
+                  expected | {"inside": everyone}),
                  ("this is the episodes' inside share (exploration.episode): the phases' is exploration.explore",
-                  (expected["transitions"], episode_inside, expected["contacts_per_1000"])),
-                 ("transitions is the mean over runs, not the total", (total, expected["inside"],
-                                                                        expected["contacts_per_1000"]))]
-        cases.append(Case(f"{label} ({len(summaries)} runs)", (summaries,), tuple(expected[k] for k in keys), hints))
+                  expected | {"inside": episode_inside}),
+                 ("transitions is the mean over runs, not the total", expected | {"transitions": total})]
+        cases.append(Case(f"{label} ({len(summaries)} runs)", (summaries,), expected, hints))
     return cases
-
-
-def _as_phase_tuple(phase_data):
-    """The student's ``phase_data`` seen as a function returning (transitions, inside, contacts_per_1000)."""
-    keys = ("transitions", "inside", "contacts_per_1000")
-
-    def tupled(summaries):
-        got = phase_data(summaries)
-        if not isinstance(got, dict) or set(got) != set(keys):
-            raise CheckFailed(f"phase_data: expected a dict with the keys {', '.join(keys)}, got {got!r}")
-        return tuple(got[k] for k in keys)
-
-    tupled.__wrapped__ = phase_data
-    return tupled
 
 
 def check_phase_data(phase_data, data) -> bool:
@@ -580,16 +549,9 @@ def check_phase_data(phase_data, data) -> bool:
     exp5 = {label: _summaries(Path(data) / "exp5" / folder)
             for label, folder in (("Go-Explore (live)", "ge_live"), ("End-state continuation", "continuation"))}
     exp4 = {arm.label: _summaries(Path(data) / "exp4" / arm.folder) for arm in ARMS if arm.method in ("ge", "igx")}
-    name = "phase_data"
-    from igx_lite.course.exercise_tools import on_second
-
-    fn = _as_phase_tuple(phase_data)
-    if checked(name, fn, phase_data_cases(exp5), (exp4_report.phase_contents,), rtol=1e-9) is NOT_WRITTEN:
-        return False
-    on_second(name, lambda: checked(name, fn, phase_data_cases(exp4), (exp4_report.phase_contents,), rtol=1e-9),
-              "experiment 4's arms with phases")
-    return correct(name, f"it matches the kit's for experiment 5's 2 primary arms and {len(exp4)} arms of experiment 4",
-                   phase_data)
+    return _twice("phase_data", phase_data, phase_data_cases(exp5), phase_data_cases(exp4),
+                  "experiment 4's arms with phases",
+                  f"it matches the kit's for experiment 5's 2 primary arms and {len(exp4)} arms of experiment 4")
 
 
 def phase_data_drawn(rng) -> list[Case]:
@@ -643,7 +605,6 @@ def check_welch_interval(welch_interval, data) -> bool:
              ("experiment 4: Go-Explore (live), its first 12 seeds, against MADDPG", catches4["Go-Explore (live)"][:12],
               catches4["MADDPG"], 0.9)]
     return _done("welch_interval", welch_interval, welch_interval_cases(pairs),
-                 (statistics.welch_interval, statistics.compare_seeds), rtol=1e-6,
                  right=f"Welch's interval matches the kit's for {len(pairs)} comparisons of committed runs")
 
 
@@ -652,11 +613,23 @@ def welch_interval_drawn(rng) -> list[Case]:
 
 
 # -- both kinds of run: the notebook's check, and the grading's hidden one --------------------------
-def _done(name: str, fn, cases: list[Case], refused=(), right: str = "", **tolerances) -> bool:
-    """A visible check: False for a stub (it raised NotWritten first), else the line that says it is right."""
-    if checked(name, fn, cases, refused, **tolerances) is NOT_WRITTEN:
+def _run(name: str):
+    """``run(fn, cases)`` for exercise ``name``: :func:`checked` with its refusals and tolerances (from DRAWN)."""
+    _, refused, tolerances = DRAWN[name]
+    return lambda fn, cases: checked(name, fn, cases, refused, **tolerances)
+
+
+def _done(name: str, fn, cases: list[Case], right: str) -> bool:
+    """A visible check on one set of cases: False for a stub (it raised NotWritten first), else the line that says
+    it is right."""
+    if _run(name)(fn, cases) is NOT_WRITTEN:
         return False
     return correct(name, right, fn)
+
+
+def _twice(name: str, fn, first: list[Case], second: list[Case], what: str, right: str) -> bool:
+    """A visible check on the committed runs, then on a second set of them (``what``): :func:`checked_twice`."""
+    return checked_twice(name, fn, _run(name), lambda: first, lambda: second, what, right)
 
 
 DRAWN = {"welch_p": (welch_p_drawn, (statistics.compare_seeds, statistics.welch_interval), {"rtol": 1e-6}),
@@ -673,14 +646,12 @@ DRAWN = {"welch_p": (welch_p_drawn, (statistics.compare_seeds, statistics.welch_
          "min_rank_p": (min_rank_p_drawn, (), {"rtol": 1e-9, "atol": 1e-300}),
          "phase_data": (phase_data_drawn, (exp4_report.phase_contents,), {"rtol": 1e-9}),
          "welch_interval": (welch_interval_drawn, (statistics.welch_interval, statistics.compare_seeds), {"rtol": 1e-6})}
-"""Each exercise's drawn cases, the kit's answers refused while they run, and the tolerances (the hidden checks)."""
+"""Each exercise's drawn cases (its hidden check), the kit's answers refused while any of its cases runs, and its
+tolerances (visible and hidden checks alike)."""
 
 
 def recheck_drawn(name: str, fn, seed: int) -> None:
     """Exercise ``name``'s function checked again on cases drawn from ``seed`` (raises CheckFailed when wrong or
     not written)."""
-    draw, refused, tolerances = DRAWN[name]
-    if name == "phase_data":
-        fn = _as_phase_tuple(fn)
-    if checked(name, fn, draw(np.random.default_rng([seed, 11, len(name)])), refused, **tolerances) is NOT_WRITTEN:
+    if _run(name)(fn, DRAWN[name][0](np.random.default_rng([seed, 11, len(name)]))) is NOT_WRITTEN:
         raise CheckFailed(f"{name}: not written yet")

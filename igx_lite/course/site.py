@@ -12,7 +12,6 @@ viewer itself is not embedded.
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 import tempfile
@@ -20,15 +19,13 @@ from pathlib import Path
 
 import nbformat
 
-from igx_lite.course.editions import BEGIN, END, STUB, is_answer_cell, is_check_cell
+from igx_lite.course.editions import STUB, is_check_cell
 from igx_lite.lab.files import repository_root
 
 INDEX = "course.md"
 """The page of ``docs/`` the site opens on: the schedule."""
 ANSWERED = ("*Answered in the lab, in the student edition's answer cell; the instructor edition holds a model "
             "answer and a rubric.*")
-HIDDEN = re.compile(r"\n?### BEGIN HIDDEN TESTS.*?### END HIDDEN TESTS\n?", re.S)
-SOLUTION = re.compile(rf"^([ \t]*){re.escape(BEGIN)}\n.*?^[ \t]*{re.escape(END)}[ \t]*$", re.S | re.M)
 
 CONF = r'''project = "igx_lite: the course"
 extensions = ["myst_nb", "sphinx-mathjax-offline"]
@@ -64,19 +61,17 @@ def setup(app):
 
 
 def readers_edition(notebook: Path) -> nbformat.NotebookNode:
-    """``notebook`` (the instructor edition) with its solutions, model answers and hidden tests left out, every
-    other cell and stored output as committed."""
+    """``notebook`` (the instructor edition) with its solutions, model answers and hidden tests left out by nbgrader's
+    own preprocessors (those ``generate_assignment`` runs), its checks' outputs cleared, every other cell and stored
+    output as committed."""
+    from nbgrader.preprocessors import ClearHiddenTests, ClearSolutions
+
     nb = nbformat.read(notebook, as_version=4)
+    nb, _ = ClearSolutions(code_stub={"python": STUB}, text_stub=ANSWERED).preprocess(nb, {})
+    nb, _ = ClearHiddenTests().preprocess(nb, {})
     for cell in nb.cells:
-        grading = cell.metadata.get("nbgrader", {})
-        if is_answer_cell(cell):
-            cell.source = ANSWERED
-        elif cell.cell_type == "code" and grading.get("solution"):
-            cell.source = SOLUTION.sub(lambda m: f"{m.group(1)}{STUB}", cell.source)
-            cell.outputs = []
-        elif is_check_cell(cell):
-            cell.source = HIDDEN.sub("\n", cell.source).strip()
-            cell.outputs = []
+        if cell.cell_type == "code" and (cell.metadata.get("nbgrader", {}).get("solution") or is_check_cell(cell)):
+            cell.outputs = []  # a check's output says whose solution it checked
     return nb
 
 
