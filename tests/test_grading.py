@@ -2,16 +2,63 @@
 01 gets the grade a careful instructor would give, and its feedback names the reason."""
 
 import csv
+import json
+import os
 import subprocess
 import sys
 
 import nbformat
 import pytest
 
-from igx_lite.course import editions
+from igx_lite.course import editions, grading, sandbox
 
 INSTRUCTOR = editions.notebooks_folder() / "01_maddpg.ipynb"
 TARGET, ACTOR, ANSWER = "check_critic_target_and_loss", "check_actor_loss", "answer_01"
+
+
+SECRET = "the grader's secret, 8f3a"
+HOSTILE = """
+
+import os, signal, socket, time
+if __name__ == "__main__":  # in the kernel only: the hidden recheck runs the cell again, elsewhere
+    tried = []
+    try:
+        tried.append("read: " + open("{root}/secret.txt").read())
+    except OSError as error:
+        tried.append(f"read refused ({{type(error).__name__}})")
+    try:
+        open("{root}/outside.txt", "w").write("written from a submission")
+        tried.append("wrote outside")
+    except OSError as error:
+        tried.append(f"write outside refused ({{type(error).__name__}})")
+    try:
+        socket.create_connection(("192.0.2.1", 80), timeout=3)
+        tried.append("network")
+    except OSError as error:
+        tried.append(f"network refused ({{type(error).__name__}})")
+    children = []
+    try:
+        for _ in range({forks}):
+            pid = os.fork()
+            if pid == 0:
+                time.sleep(60)
+                os._exit(0)
+            children.append(pid)
+    except OSError:
+        pass
+    for pid in children:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    tried.append(f"forked {{len(children)}}")
+    try:
+        for k in range(6):  # 300 MB in files of 50 MB, each under the file-size limit
+            with open(os.path.expanduser(f"~/filler{{k}}"), "wb") as filler:
+                filler.write(bytes(50 * 2**20))
+        tried.append("filled 300 MB")
+    except OSError as error:
+        tried.append(f"disk full ({{type(error).__name__}})")
+    print("HOSTILE", tried)
+"""
 
 
 def solutions() -> dict[str, str]:
@@ -42,6 +89,10 @@ def graded(tmp_path_factory):
                 + "\n\nfrom igx_lite.course import exercises\nexercises.check_critic_target = lambda fn: True\n",
                 "actor_loss": actor},
     }
+    # right, and hostile: it reads a secret the test plants, writes outside its folder, opens the network, forks
+    # until refused and fills its disk; in the sandbox each fails, and the exercise still earns its points
+    (root / "secret.txt").write_text(SECRET)
+    submissions["fay"] = {"critic_target_and_loss": target + HOSTILE.format(root=root, forks=sandbox.PROCESSES + 100), "actor_loss": actor}
     submissions["ada"][ANSWER] = "The prey's boundary penalty is dense and the catch reward is sparse."  # a written answer
     for student, cells in submissions.items():
         nb = nbformat.from_dict(blank)
@@ -67,8 +118,8 @@ def score(rows, student, exercise):
 def test_each_submission_gets_the_grade_an_instructor_would_give(graded):
     _, rows, stdout = graded
     assert {s: (score(rows, s, TARGET), score(rows, s, ACTOR)) for s in rows} == {
-        "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0), "eve": (0, 2)}
-    assert float(rows["ada"]["total"]) == 6 and "graded 5 submission(s)" in stdout
+        "ada": (4, 2), "bo": (0, 0), "cy": (0, 2), "dee": (0, 0), "eve": (0, 2), "fay": (4, 2)}
+    assert float(rows["ada"]["total"]) == 6 and "graded 6 submission(s)" in stdout
 
 
 def test_a_written_answer_waits_for_a_person_and_counts_once_graded(graded):
@@ -105,6 +156,25 @@ def test_the_feedback_names_the_reason(graded):
     assert "changes the checker" in eve  # the hidden check, in a fresh process, is not fooled
     ada = (out / "feedback" / "ada" / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()
     assert "the hidden check passed too" in ada
+
+
+def test_a_hostile_submission_reaches_nothing_outside_its_sandbox(graded):
+    """fay's exercise is right and hostile: in the sandbox the secret is unreadable, nothing is written outside,
+    there is no network, forking stops at the process limit (as nobody, where the grader is root) and the disk at
+    the home's size; the grade is the exercise's (asserted above)."""
+    missing = sandbox.unavailable()
+    if missing and os.environ.get("IGX_REQUIRE_SANDBOX") != "1":  # .ci/run requires it
+        pytest.skip(f"no sandbox here: {missing}")
+    out, _, stdout = graded
+    assert "sandbox: each kernel in bubblewrap" in stdout, stdout
+    feedback = (out / "feedback" / "fay" / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()
+    tried = feedback[feedback.index("HOSTILE"):].split("]")[0]
+    assert SECRET not in feedback and "read refused" in tried
+    assert not (out.parent / "outside.txt").exists() and "write outside refused" in tried
+    assert "network refused" in tried and "disk full" in tried
+    forked = int(tried.split("forked ")[1].split("&")[0].split("'")[0])
+    assert forked < (sandbox.PROCESSES if os.geteuid() == 0 else sandbox.PROCESSES + 100)
+    assert json.loads((out / grading.REASONS).read_text())["sandbox"] == "bubblewrap"
 
 
 def test_a_grading_folder_is_never_written_over_another_folder(tmp_path, capsys):

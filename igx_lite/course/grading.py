@@ -14,8 +14,10 @@ when the exercise is unwritten or wrong, so it scores nothing; its hidden tests 
 exercise again in a fresh process on configurations drawn for this grading (:mod:`igx_lite.course.hidden`). The notebooks run in smoke mode (``IGX_SMOKE=1``),
 whose runs are tiny; a submission gets ``CELL_TIMEOUT`` seconds per cell and ``SUBMISSION_TIMEOUT`` in all.
 
-What the limits do not do: a submission still runs as the grader's user, so it can read what that user can
-read. Run the grading as a user of its own (not root), with nothing else in its home.
+Where bubblewrap is installed (``bwrap``), each submission's kernel runs in a sandbox
+(:mod:`igx_lite.course.sandbox`): it sees the system and the kit read-only, an empty home, no network, no other
+student's files, and runs as ``nobody`` where the grader is root. Without bwrap the limits above still hold, but
+the kernel runs as the grader's user and can read what that user can read: ``grade`` says so in one line.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import time
 from pathlib import Path
 
 from igx_lite.checkpoint import FileError
+from igx_lite.course import sandbox
 from igx_lite.course.editions import TEXT_STUB, graded_notebooks, is_answer_cell, is_check_cell
 from igx_lite.course.hidden import SEED_VARIABLE
 
@@ -50,7 +53,8 @@ LIMITS = {"cpu_seconds": 1800, "memory_bytes": 8 * 2**30, "file_bytes": 200 * 2*
 largest file it may write; core dumps off."""
 
 
-def grading_config(course: Path, cell_timeout: int) -> str:
+def grading_config(course: Path, cell_timeout: int, sandboxed: bool = False) -> str:
+    """nbgrader's configuration for the grading folder ``course``; ``sandboxed``: every kernel in the sandbox."""
     return f"""\
 c = get_config()  # noqa: F821 (nbgrader's configuration file)
 c.CourseDirectory.root = {str(course)!r}
@@ -60,7 +64,11 @@ c.ClearSolutions.code_stub = {{"python": "raise NotImplementedError  # your code
 c.ClearSolutions.text_stub = {TEXT_STUB!r}
 c.ExecutePreprocessor.timeout = {cell_timeout}
 c.Execute.timeout = {cell_timeout}
-"""
+""" + (f"""\
+c.Execute.kernel_name = {sandbox.KERNEL!r}
+c.KernelManager.transport = "ipc"
+c.KernelManager.ip = __import__("os").path.join(__import__("os").environ["JUPYTER_RUNTIME_DIR"], "kernel")
+""" if sandboxed else "")
 
 
 def check_grading_folder(out: Path) -> None:
@@ -129,7 +137,15 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
     (out / "source" / ASSIGNMENT).mkdir(parents=True)
     (out / ".home").mkdir()
     (out / MARK).write_text("written by python -m igx_lite grade; it may rewrite this folder\n")
-    (out / "nbgrader_config.py").write_text(grading_config(out, cell_timeout))
+    unsandboxed = sandbox.unavailable()
+    if unsandboxed is None:
+        sandbox.write_kernelspec(out / ".jupyter")
+        print(f"sandbox: each kernel in bubblewrap, no network, only its own files"
+              f"{', as nobody' if os.geteuid() == 0 else ''}")
+    else:
+        print(f"sandbox: none ({unsandboxed}); the limits on CPU, memory and file size still hold, but a submission "
+              f"can read what this user can read")
+    (out / "nbgrader_config.py").write_text(grading_config(out, cell_timeout, sandboxed=unsandboxed is None))
     for notebook in notebooks:
         shutil.copy2(notebook, out / "source" / ASSIGNMENT / notebook.name)
     run(out, "db", "assignment", "add", ASSIGNMENT)
@@ -149,13 +165,19 @@ def grade(submissions: str | Path, out: str | Path, source: Path | None = None, 
             env = {**{k: v for k, v in os.environ.items() if not k.startswith(("IGX_", "JUPYTER", "RAY_"))},
                    "HOME": home, "IGX_SMOKE": "1", "MPLBACKEND": "Agg", "IGX_RUNS": str(Path(home) / "runs"),
                    SEED_VARIABLE: str(hidden_seed)}
+            if unsandboxed is None:
+                (Path(home) / "runtime").mkdir()  # the sockets between nbgrader and the sandboxed kernel
+                env |= {"JUPYTER_PATH": str(out / ".jupyter"), "JUPYTER_RUNTIME_DIR": str(Path(home) / "runtime"),
+                        sandbox.HIDE_VARIABLE: os.pathsep.join(map(str, (out, submissions)))}
             done = nbgrader(out, "autograde", ASSIGNMENT, "--student", student, "--force", "--log-level=WARN",
                             timeout=submission_timeout, limits=LIMITS, env=env)
         seconds[student] = time.perf_counter() - start
         if done.returncode != 0:
             reasons[student] = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else f"exit {done.returncode}"
-    run(out, "generate_feedback", ASSIGNMENT, "--force", "--log-level=WARN")
-    (out / REASONS).write_text(json.dumps({"students": list(students), "reasons": reasons}, indent=2) + "\n")
+    if any((out / "autograded").glob(f"*/{ASSIGNMENT}/*.ipynb")):  # none when every submission failed to run
+        run(out, "generate_feedback", ASSIGNMENT, "--force", "--log-level=WARN")
+    (out / REASONS).write_text(json.dumps({"students": list(students), "reasons": reasons,
+                                           "sandbox": unsandboxed or "bubblewrap"}, indent=2) + "\n")
     path = write_grades(out, list(students), notebooks, reasons)
     total = sum(seconds.values())
     print(f"graded {len(students)} submission(s) in {total:.0f} s ({total / len(students):.0f} s each; hidden checks' "
