@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # edition (solutions in the exercise cells); `make student` writes the student edition into $(STUDENT).
 NBVAL := --nbval-lax --nbval-current-env
 
-.PHONY: venv test test-fast notebooks readme lab student grade site reproduce bench clean
+.PHONY: venv test test-fast notebooks readme lab student solutions grade site reproduce bench clean
 STUDENT ?= student
 
 venv: $(STAMP)
@@ -50,6 +50,12 @@ lab: $(STAMP)
 # check cells read-only, no outputs. tests/test_student_edition.py runs it with nothing filled in.
 student: $(STAMP)
 	$(BIN)/python -m igx_lite student --out $(STUDENT)
+
+# The solutions release, to hand out after the deadline: solutions, the worked answers after each exercise and the
+# model answers, without hidden tests or rubrics.
+SOLUTIONS ?= solutions
+solutions: $(STAMP)
+	$(BIN)/python -m igx_lite student --solutions --out $(SOLUTIONS)
 
 # Grade a class: SUBMISSIONS/<student>/*.ipynb through nbgrader (autograde, feedback) into $(GRADING)/grades.csv.
 GRADING ?= grading

@@ -26,7 +26,7 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
     assert editions.graded_notebooks() == sorted(INSTRUCTOR.glob("*.ipynb"))  # a written question in every one
     for notebook in editions.graded_notebooks():
         mine = nbformat.read(out / notebook.name, as_version=4)
-        theirs = nbformat.read(notebook, as_version=4)
+        theirs = editions.without_solutions_only(nbformat.read(notebook, as_version=4))
         assert len(mine.cells) == len(theirs.cells)
         for got, was in zip(mine.cells, theirs.cells):
             grading = was.metadata.get("nbgrader", {})
@@ -47,6 +47,39 @@ def test_every_notebook_has_a_student_edition_with_its_solutions_replaced_by_the
                 assert "recheck" not in got.source and "HIDDEN" not in got.source
             else:
                 assert got.source == was.source
+
+
+def test_the_worked_answers_after_the_exercises_are_in_the_solutions_release_only(student, tmp_path):
+    """The kit's version of each exercise of 01-03, worked by hand, is not in the student edition: no cell of it
+    there, and none of its lines; the solutions release holds them, with the solutions and the model answers, and
+    no hidden test, rubric or solution marker."""
+    out, _ = student
+    released = editions.write_solutions(tmp_path / "solutions")
+    for stem, n_worked in (("01_maddpg", 6), ("02_curiosity", 6), ("03_go_explore", 2)):
+        instructor = nbformat.read(INSTRUCTOR / f"{stem}.ipynb", as_version=4)
+        worked = [c for c in instructor.cells if editions.SOLUTIONS_ONLY in c.metadata.get("tags", [])]
+        assert len(worked) == n_worked
+        student_text = (out / f"{stem}.ipynb").read_text()
+        assert "The kit's version" not in student_text
+        for cell in worked:
+            lines = [line for line in cell.source.splitlines() if len(line.strip()) > 30]
+            assert lines and not any(json_line(line) in student_text for line in lines), cell.source[:120]
+        solutions = nbformat.read(tmp_path / "solutions" / f"{stem}.ipynb", as_version=4)
+        assert [c.source for c in worked] == [c.source for c in solutions.cells
+                                              if editions.SOLUTIONS_ONLY in c.metadata.get("tags", [])]
+    for path in released:
+        text = path.read_text()
+        assert "BEGIN SOLUTION" not in text and "HIDDEN TESTS" not in text and "**Rubric" not in text
+    model = nbformat.read(tmp_path / "solutions" / "01_maddpg.ipynb", as_version=4)
+    assert any("**Model answer.**" in c.source for c in model.cells)
+    assert any("def critic_target(" in c.source and "raise NotImplementedError" not in c.source for c in model.cells)
+
+
+def json_line(line: str) -> str:
+    """A line of source as it is written inside a notebook file (JSON-escaped, without its quotes)."""
+    import json
+
+    return json.dumps(line)[1:-1]
 
 
 def test_the_student_edition_speaks_to_the_student(student):

@@ -7,8 +7,10 @@ marked read-only. Every notebook also asks a written question: a locked Markdown
 an answer cell (Markdown, nbgrader's "manually graded answer", with points) holding the model answer and the
 rubric between the same markers; the student edition shows ``TEXT_STUB`` there instead. ``nbgrader generate_assignment`` (nbgrader's own tool, run by :func:`write_student`)
 replaces each solution with ``raise NotImplementedError``, locks the check cells and clears every output.
-Nothing else changes: every cell but the checks runs, and each check fails saying "not written yet" until its
-exercise is filled in. Each check cell is an autograded test cell with points in its metadata, so nbgrader's
+Cells tagged :data:`SOLUTIONS_ONLY` (the kit's own answer worked by hand after an exercise) are left out of the
+student edition; the solutions release (:func:`write_solutions`, for after the deadline) keeps them and the
+solutions, without the hidden tests and the rubrics. Nothing else changes: every cell but the checks runs, and
+each check fails saying "not written yet" until its exercise is filled in. Each check cell is an autograded test cell with points in its metadata, so nbgrader's
 ``autograde`` and ``validate`` count an unwritten or wrong exercise as failed.
 
 :func:`instructor_solutions` runs the solution cells on their own, for the tests of the checks.
@@ -37,6 +39,9 @@ TEXT_STUB = "YOUR ANSWER HERE"
 RUBRIC = ("**Rubric", "Full", "Partial", "None")
 """What every answer cell's solution holds, in this order after its model answer: the rubric's heading and its
 three levels (a full, a partial and a wrong answer)."""
+
+SOLUTIONS_ONLY = "solutions-release"
+"""The tag of cells that show an exercise's answer: in the instructor edition and the solutions release only."""
 
 ASSIGNMENT = "student"
 """nbgrader's name for the assignment: the folder it reads the instructor edition from and writes to."""
@@ -124,6 +129,42 @@ c.CourseDirectory.release_directory = "release"
 """
 
 
+def without_solutions_only(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
+    """``nb`` less its cells tagged :data:`SOLUTIONS_ONLY`."""
+    nb.cells = [c for c in nb.cells if SOLUTIONS_ONLY not in c.metadata.get("tags", [])]
+    return nb
+
+
+def write_solutions(out: Path, source: Path | None = None) -> list[Path]:
+    """Write the solutions release into ``out``: the instructor edition with its solutions and worked answers, its
+    model answers without their rubrics, and without the hidden tests (nbgrader's ``ClearHiddenTests``) or the
+    solution markers; the stored outputs as committed, but those of the checks (they name the edition)."""
+    from nbgrader.preprocessors import ClearHiddenTests
+
+    source = Path(source or notebooks_folder())
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for notebook in sorted(source.glob("*.ipynb")):
+        nb, _ = ClearHiddenTests().preprocess(nbformat.read(notebook, as_version=4), {})
+        for cell in nb.cells:
+            if is_answer_cell(cell):
+                cell.source = cell.source.split(RUBRIC[0])[0]
+            if cell.metadata.get("nbgrader", {}).get("solution") or is_check_cell(cell):
+                cell.source = "\n".join(line for line in cell.source.splitlines() if line.strip() not in (BEGIN, END))
+                if cell.cell_type == "code" and is_check_cell(cell):
+                    cell.outputs = []
+            cell.metadata.pop("nbgrader", None)
+        nbformat.write(nb, out / notebook.name)
+        written.append(out / notebook.name)
+    for path in written:
+        text = path.read_text()
+        for leak in (BEGIN, END, "HIDDEN TESTS", RUBRIC[0]):
+            if leak in text:
+                raise RuntimeError(f"{path}: the solutions release still holds {leak!r}")
+    return written
+
+
 def write_student(out: Path, source: Path | None = None) -> list[Path]:
     """Write the student edition of the notebooks in ``source`` (the instructor edition) into ``out``.
 
@@ -150,7 +191,8 @@ def write_student(out: Path, source: Path | None = None) -> list[Path]:
         written = []
         for notebook in notebooks:
             target = out / notebook.name
-            shutil.copyfile(course / "release" / ASSIGNMENT / notebook.name, target)
+            released = nbformat.read(course / "release" / ASSIGNMENT / notebook.name, as_version=4)
+            nbformat.write(without_solutions_only(released), target)
             written.append(target)
     for path in written:
         text = path.read_text()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import nbformat
 
-from igx_lite.course.editions import STUB, is_check_cell
+from igx_lite.course.editions import STUB, is_check_cell, without_solutions_only
 from igx_lite.lab.files import repository_root
 
 INDEX = "course.md"
@@ -69,6 +69,7 @@ def readers_edition(notebook: Path) -> nbformat.NotebookNode:
     nb = nbformat.read(notebook, as_version=4)
     nb, _ = ClearSolutions(code_stub={"python": STUB}, text_stub=ANSWERED).preprocess(nb, {})
     nb, _ = ClearHiddenTests().preprocess(nb, {})
+    nb = without_solutions_only(nb)
     for cell in nb.cells:
         if cell.cell_type == "code" and (cell.metadata.get("nbgrader", {}).get("solution") or is_check_cell(cell)):
             cell.outputs = []  # a check's output says whose solution it checked

@@ -174,8 +174,12 @@ def add_student_command(commands) -> None:
         "student", help="write the student edition of the notebooks (nbgrader): exercises unsolved, checks locked",
         description="The committed notebooks are the instructor edition: their exercise cells hold the solutions. "
         "nbgrader's generate_assignment writes the student edition from them: each solution replaced by "
-        "`raise NotImplementedError`, the check cells read-only, every output cleared.")
-    student.add_argument("--out", default="student", help="folder for the student notebooks (default: student, git-ignored)")
+        "`raise NotImplementedError`, the check cells read-only, every output cleared. With --solutions it writes "
+        "the solutions release instead, to hand out after the deadline: the solutions, the kit's worked answers "
+        "after each exercise and the model answers, without the hidden tests and the rubrics.")
+    student.add_argument("--out", default=None,
+                         help="folder to write (default: student, or solutions with --solutions; both git-ignored)")
+    student.add_argument("--solutions", action="store_true", help="write the solutions release, not the student edition")
 
 
 def add_site_command(commands) -> None:
@@ -257,9 +261,14 @@ def refuse_to_overwrite(folder: str) -> Path:
 
 
 def student_command(args: argparse.Namespace) -> int:
-    from igx_lite.course.editions import exercise_notebooks, write_student
+    from igx_lite.course.editions import exercise_notebooks, write_solutions, write_student
 
-    out = refuse_to_overwrite(args.out)
+    out = refuse_to_overwrite(args.out or ("solutions" if args.solutions else "student"))
+    if args.solutions:
+        written = write_solutions(out)
+        (out / STUDENT_MARK).write_text("written by python -m igx_lite student --solutions; it may overwrite this folder\n")
+        print(f"solutions release: {len(written)} notebooks in {out}, to hand out after the deadline")
+        return 0
     written = write_student(out)
     (out / STUDENT_MARK).write_text("written by python -m igx_lite student; it may overwrite this folder\n")
     exercises = {p.name for p in exercise_notebooks()}
@@ -374,9 +383,9 @@ def sweep_executor(args: argparse.Namespace):
 
 def reproduce_command(args: argparse.Namespace) -> int:
     from igx_lite.experiments.sweeps import plan
-    from igx_lite.lab.files import check_output_folder
+    from igx_lite.lab.files import check_output_folder, reproduce_folder
 
-    out = args.out or ("runs/smoke" if args.smoke else "data")
+    out = args.out or str(reproduce_folder(args.smoke))
     what = set(args.what) or {"all"}
     names = [n for n in EXPERIMENTS if n in what or "all" in what]
     own_seeds = args.seeds if what & {"exp4", "exp5", "exp6"} and args.seeds is not None else None  # None: their own
