@@ -5,6 +5,8 @@ import re
 import subprocess
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -167,3 +169,32 @@ def test_the_main_job_on_a_complete_clone_changes_no_tracked_file(tmp_path):
     status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone, capture_output=True,
                             text=True, check=True).stdout
     assert status == "", f"the main job changed tracked files or left new ones:\n{status}"
+
+
+def test_the_main_job_runs_from_a_read_only_checkout_into_a_folder_of_the_users_own(tmp_path):
+    """From a checkout this user cannot write (mounted read-only by bubblewrap, as a hub's shared copy is), the
+    main job says where it writes instead, a copy of data/ in the user's own folder, trains nothing again and
+    changes nothing in the checkout."""
+    import os
+    import sys
+
+    from igx_lite.course import sandbox
+
+    missing = sandbox.unavailable()
+    if missing:
+        if os.environ.get("IGX_REQUIRE_SANDBOX") == "1":
+            pytest.fail(f"bubblewrap is needed to mount the checkout read-only: {missing}")
+        pytest.skip(f"no read-only mount here: {missing}")
+    clone, home = tmp_path / "course", tmp_path / "home"
+    subprocess.run(["git", "clone", "-q", "--depth", "1", f"file://{ROOT}", str(clone)], check=True)
+    env = {**os.environ, "PYTHONPATH": str(clone), "HOME": str(home), "XDG_DATA_HOME": str(home / "share")}
+    read_only = ["bwrap", "--dev-bind", "/", "/", "--ro-bind", str(clone), str(clone), "--chdir", str(clone)]
+    done = subprocess.run([*read_only, sys.executable, "-m", "igx_lite", "reproduce", "baseline"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    copy = home / "share" / "igx_lite" / "data"
+    assert f"is not this user's to write: reproduce writes into {copy}" in done.stdout
+    assert (copy / "baseline" / "random_play.json").read_bytes() == (clone / "data" / "baseline" / "random_play.json").read_bytes()
+    status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone, capture_output=True,
+                            text=True, check=True).stdout
+    assert status == ""

@@ -19,6 +19,7 @@ import datetime
 import hashlib
 import json
 import os
+import shutil
 import socket
 import sys
 import tempfile
@@ -187,6 +188,27 @@ def runs_folder() -> Path:
 def own_checkout(root: Path) -> bool:
     """Whether this user owns the checkout at ``root`` and may write into it (else it is shared, as on a hub)."""
     return root.stat().st_uid == os.getuid() and os.access(root, os.W_OK)
+
+
+def reproduce_folder(smoke: bool = False) -> Path:
+    """Where ``reproduce`` writes when no ``--out`` is given: ``data`` (``runs/smoke`` in smoke mode) in the
+    checkout, or, where this user may not write there (a shared or read-only checkout, as on a hub), this user's
+    own folder (platformdirs); for ``data``, a copy of the checkout's ``data/``, brought up to date at every call,
+    so that the committed runs are found and nothing is trained again. One line says which."""
+    import platformdirs
+
+    root = repository_root()
+    if own_checkout(root) and os.access(root / "data", os.W_OK):
+        return Path("runs/smoke" if smoke else "data")
+    mine = platformdirs.user_data_path("igx_lite")
+    if smoke:
+        folder = mine / "runs" / "smoke"
+    else:
+        folder = mine / "data"
+        shutil.copytree(root / "data", folder, dirs_exist_ok=True, copy_function=shutil.copy2)
+    print(f"this checkout ({root}) is not this user's to write: reproduce writes into {folder}"
+          + ("" if smoke else ", a copy of its data/ (the committed runs are not trained again)"))
+    return folder
 
 
 def user_runs_folder() -> Path:
