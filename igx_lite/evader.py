@@ -11,13 +11,28 @@ observation, other agents only within the view radius) and decides by a fixed ru
 
 then takes the discrete move closest in direction to the sum. The rule is deterministic given
 the observation, so the game with an evader is as deterministic as without.
+
+A fixed agent is a rule, ``(B, D) observations -> (B,) actions``: the evader, or a trained prey's
+greedy policy, frozen (:class:`FrozenPolicy`). :func:`fixed_prey` makes a run's rules from its
+config, and :class:`FixedAgents` hands them to MADDPG from outside: the agents with a rule act by
+it, and the critics' targets assume it. MADDPG itself stays the paper's method.
 """
 
 from __future__ import annotations
 
+from functools import partial
+from pathlib import Path
+from typing import Callable
+
 import numpy as np
+import torch
 
 from igx_lite.env import MOVES
+from igx_lite.maddpg import MADDPG
+from igx_lite.train_config import ROOT, TrainConfig
+
+Rule = Callable[[np.ndarray], np.ndarray]
+"""A fixed agent's rule: its observations (B, D) -> its actions (B,)."""
 
 BORDER = 0.8
 """Beyond |x| or |y| = BORDER the evader also steers back (the prey's penalty starts at 0.9)."""
@@ -49,8 +64,6 @@ class FrozenPolicy:
     def __init__(self, path: str, agent: int) -> None:
         import pickle
 
-        import torch
-
         from igx_lite.checkpoint import FileError
 
         try:
@@ -70,3 +83,66 @@ class FrozenPolicy:
             if k < len(self.layers) - 1:
                 x = np.maximum(x, 0.0)
         return x.argmax(axis=1)
+
+
+def fixed_prey(config: TrainConfig, root: str | Path = ROOT) -> dict[int, Rule]:
+    """The agents of a run that follow a fixed rule, agent -> rule (``config.prey``): none when the prey
+    learns ("learned"); else every prey, by the evader ("evader") or by the actor of the prey in
+    ``config.prey_model`` ("frozen"), a relative path starting at ``root`` (the repository; the lab says
+    where a run away from it finds its files, :func:`igx_lite.lab.files.input_root`)."""
+    game = config.game
+    prey = range(game.n_predators, game.n_agents)
+    if config.prey == "evader":
+        rule = partial(evader_actions, n_predators=game.n_predators, n_landmarks=game.n_landmarks)
+        return {i: rule for i in prey}
+    if config.prey == "frozen":
+        return {i: FrozenPolicy(str(Path(root) / config.prey_model), i) for i in prey}  # an absolute path replaces root
+    return {}
+
+
+class FixedAgents:
+    """A MADDPG learner whose agents in ``rules`` (agent -> :data:`Rule`) follow their rule, not their actor.
+
+    Acting: every agent's action is drawn as the learner draws it (the same noise for every agent, so
+    the others' actions are the numbers they would be), then each fixed agent's is replaced by its
+    rule's. Learning: MADDPG's update, its critics' targets assuming the rules: a fixed agent's next
+    action a'_i is its rule's on o'_i, the others' are sampled from their target actors (the same
+    draws as without rules). A fixed agent's own actor and critic still train, unused.
+
+    Everything else (the networks, ``update_targets``, checkpoints) is the wrapped learner's.
+    """
+
+    def __init__(self, learner: MADDPG, rules: dict[int, Rule]) -> None:
+        self.learner, self.rules = learner, rules
+
+    def __getattr__(self, name: str):
+        # Called only for names this class does not define: they are the learner's.
+        learner = self.__dict__.get("learner")  # absent while a copy is being made
+        if learner is None:
+            raise AttributeError(name)
+        return getattr(learner, name)
+
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, logits: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`MADDPG.act <igx_lite.maddpg.MADDPG.act>`, the fixed agents' actions their rules'."""
+        # Noise is drawn for every agent, the fixed ones too: the generator's draws do not depend on the rules.
+        actions = self.learner.act(obs, rng, logits)  # (A,)
+        for i, rule in self.rules.items():
+            actions[i] = rule(obs[i : i + 1])[0]
+        return actions
+
+    @torch.no_grad()
+    def target_actions(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """The a' the critics' targets assume (A, B, n): the target actors' samples, a fixed agent's its rule's."""
+        next_actions = self.learner.target_actions(next_obs)  # every agent's sample: the same draws as without rules
+        for i, rule in self.rules.items():
+            chosen = torch.from_numpy(np.asarray(rule(next_obs[:, i].numpy()), dtype=np.int64))  # (B,)
+            next_actions[i] = torch.nn.functional.one_hot(chosen, self.learner.n_actions).to(next_actions.dtype)
+        return next_actions
+
+    def critic_targets(self, rewards: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """MADDPG's y_i (A, B), with the fixed agents' next actions their rules'."""
+        return self.learner.critic_targets(rewards, next_obs, self.target_actions(next_obs))
+
+    def update(self, obs, actions, rewards, next_obs) -> dict[str, np.ndarray]:
+        """MADDPG's update on a batch, its critics' targets assuming the rules."""
+        return self.learner.update(obs, actions, rewards, next_obs, self.target_actions(next_obs))

@@ -232,46 +232,46 @@ class MADDPG:
         self.critic_optim = torch.optim.Adam(self.critics.parameters(), lr=config.lr_critic)
         # Columns of a flattened (A * D) padded observation that make the joint view O.
         self.joint_index = torch.tensor([i * D + c for i, d in enumerate(obs_dims) for c in range(d)])
-        # Agents that follow a fixed rule instead of their actor: agent -> (B, D) observations -> (B,) actions
-        # (e.g. igx_lite.evader). They act by it, and the critics' targets assume it; their own actor
-        # and critic still train, unused.
-        self.fixed: dict = {}
 
     # -- acting -------------------------------------------------------------
     @torch.no_grad()
-    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None,
+            logits: np.ndarray | None = None) -> np.ndarray:
         """Joint action (n_agents,) for observations (n_agents, max_obs_dim).
 
         With ``rng``: a sample of each agent's softmax policy (Gumbel-max, the forward pass
         of the Gumbel-softmax), for exploration. Without: the greedy action, argmax of logits.
+        ``logits`` (n_agents, n_actions): the actors' for ``obs``, where they are computed already
+        (the seed-batched engine computes every seed's at once).
         """
-        return self.act_from_logits(self.actors.numpy_forward(obs), obs, rng)  # logits (A, n_actions)
-
-    def act_from_logits(self, logits: np.ndarray, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        """:meth:`act`, given the actors' logits (A, n_actions) for ``obs`` (the seed-batched engine computes
-        every seed's at once)."""
+        if logits is None:
+            logits = self.actors.numpy_forward(obs)  # (A, n_actions)
         if rng is not None:
             logits = logits - np.log(rng.exponential(size=logits.shape))  # + Gumbel(0, 1) noise
-        actions = logits.argmax(axis=1)
-        for i, rule in self.fixed.items():  # a fixed agent ignores its actor (and the noise)
-            actions[i] = rule(obs[i : i + 1])[0]
-        return actions
+        return logits.argmax(axis=1)
 
     # -- learning -----------------------------------------------------------
     def joint_view(self, obs: torch.Tensor) -> torch.Tensor:
         """(B, A, D) padded observations -> (B, sum(obs_dims)): the paper's O."""
         return obs.flatten(1).index_select(1, self.joint_index)
 
-    def critic_targets(self, rewards: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+    @torch.no_grad()
+    def target_actions(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """a'_j ~ mu'_j(o'_j): every agent's next action, a Gumbel-max sample of its target actor, one-hot
+        (A, B, n) for next observations (B, A, D)."""
+        return gumbel_max_onehot(self.target_actors(next_obs.transpose(0, 1)), self.generator)
+
+    def critic_targets(self, rewards: torch.Tensor, next_obs: torch.Tensor,
+                       next_actions: torch.Tensor | None = None) -> torch.Tensor:
         """y_i = r_i + gamma * Q'_i(O', a'_1..a'_n), a'_j sampled from target actor j; (A, B).
 
         Episodes end only by the time limit, which is not a terminal state: always bootstrap.
+        ``next_actions`` (A, B, n) one-hot: the a' to assume instead (:class:`igx_lite.evader.FixedAgents`
+        hands in its rules' for the agents that follow one); by default :meth:`target_actions`.
         """
         with torch.no_grad():
-            next_actions = gumbel_max_onehot(self.target_actors(next_obs.transpose(0, 1)), self.generator)  # (A, B, n)
-            for i, rule in self.fixed.items():  # a fixed agent's next action is its rule's, not a target actor's
-                chosen = torch.from_numpy(np.asarray(rule(next_obs[:, i].numpy()), dtype=np.int64))
-                next_actions[i] = nn.functional.one_hot(chosen, self.n_actions).to(next_actions.dtype)
+            if next_actions is None:
+                next_actions = self.target_actions(next_obs)  # (A, B, n)
             joint = torch.cat([self.joint_view(next_obs), next_actions.transpose(0, 1).flatten(1)], dim=1)
             q_next = self.target_critics(joint.expand(self.n_agents, -1, -1)).squeeze(-1)  # (A, B)
             return rewards.T + self.config.gamma * q_next
@@ -294,14 +294,15 @@ class MADDPG:
         q = self.critics(torch.cat([O, joint_actions.flatten(2)], dim=2)).squeeze(-1)  # (A, B)
         return -q.mean(dim=1) + self.config.actor_logit_reg * logits.pow(2).mean(dim=(1, 2))
 
-    def update(self, obs, actions, rewards, next_obs) -> dict[str, np.ndarray]:
+    def update(self, obs, actions, rewards, next_obs, next_actions=None) -> dict[str, np.ndarray]:
         """One gradient step of every critic, then every actor, on a batch.
 
-        obs, next_obs: (B, A, D) float32; actions: (B, A) int64; rewards: (B, A) float32.
+        obs, next_obs: (B, A, D) float32; actions: (B, A) int64; rewards: (B, A) float32; next_actions:
+        as :meth:`critic_targets` takes them (by default the target actors' samples).
         Returns each agent's losses and gradient norms (before clipping), as (A,) arrays.
         """
         actions_onehot = nn.functional.one_hot(actions, self.n_actions).float()  # (B, A, n)
-        y = self.critic_targets(rewards, next_obs)
+        y = self.critic_targets(rewards, next_obs, next_actions)
         critic_loss = self.critic_loss(obs, actions_onehot, y)
         self.critic_optim.zero_grad(set_to_none=False)
         critic_loss.sum().backward()  # agents' parameters are disjoint: sum = each its own loss

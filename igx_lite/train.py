@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -33,13 +32,13 @@ from igx_lite.detachment import Coverage
 from igx_lite.diagnostics import ExplorationStats
 from igx_lite.env import CATCH_REWARD, N_ACTIONS, TagGame
 from igx_lite.errors import ConfigError
-from igx_lite.evader import FrozenPolicy, evader_actions
+from igx_lite.evader import FixedAgents, Rule, fixed_prey
 from igx_lite.goexplore import GoExplore
 from igx_lite.icm import ICM
 from igx_lite.errors import NonFiniteError
 from igx_lite.maddpg import MADDPG
 from igx_lite.replay import ReplayBuffer
-from igx_lite.train_config import CURIOUS, EVAL_SEED, EXPLORING, TEST_ACTIONS, TEST_SEED, TrainConfig, input_path
+from igx_lite.train_config import CURIOUS, EVAL_SEED, EXPLORING, TEST_ACTIONS, TEST_SEED, TrainConfig
 
 @dataclass
 class EpisodeRecord:
@@ -61,9 +60,14 @@ CHECKED_STATS = ("critic_loss", "actor_loss", "critic_grad_norm", "actor_grad_no
 
 
 class Trainer:
-    """Holds a run's state, so that it can stop at a checkpoint and go on exactly."""
+    """Holds a run's state, so that it can stop at a checkpoint and go on exactly.
 
-    def __init__(self, config: TrainConfig) -> None:
+    ``fixed``: the agents that follow a fixed rule instead of learning, agent -> rule (experiment 4's prey);
+    by default the config's, :func:`igx_lite.evader.fixed_prey`. With any, the learner is MADDPG wrapped in
+    :class:`igx_lite.evader.FixedAgents`.
+    """
+
+    def __init__(self, config: TrainConfig, fixed: dict[int, Rule] | None = None) -> None:
         torch.set_num_threads(config.threads)
         # numpy's BLAS too (the frozen prey's policy, the evader): its own threads, one per core by default,
         # fight the other runs of a sweep for the cores (a frozen prey's batch took 8 ms instead of 0.6).
@@ -72,12 +76,9 @@ class Trainer:
         self.game = TagGame(config.game)
         self.eval_game = TagGame(config.game)  # evaluation never disturbs the training game
         A, D = self.game.n_agents, self.game.max_obs_dim
-        self.learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
-        if config.prey == "evader":  # every prey follows the fixed rule; only the predators learn
-            rule = partial(evader_actions, n_predators=config.game.n_predators, n_landmarks=config.game.n_landmarks)
-            self.learner.fixed = {i: rule for i in range(self.game.n_predators, A)}
-        elif config.prey == "frozen":  # every prey plays a trained prey's greedy policy, frozen
-            self.learner.fixed = {i: FrozenPolicy(str(input_path(config.prey_model)), i) for i in range(self.game.n_predators, A)}
+        learner = MADDPG(self.game.obs_dims, N_ACTIONS, config.maddpg, seed=config.seed)
+        self.fixed = fixed_prey(config) if fixed is None else fixed  # {} when every agent learns
+        self.learner = FixedAgents(learner, self.fixed) if self.fixed else learner
         self.curiosity = (ICM(self.game.obs_dims, N_ACTIONS, config.icm, seed=config.seed + 1_000)
                           if config.method in CURIOUS else None)
         self.explorer = (GoExplore(config.game, A, config.goexplore, seed=config.seed)
@@ -335,8 +336,8 @@ class Trainer:
         return save_checkpoint(path, self.state_dict())
 
     @classmethod
-    def resume(cls, config: TrainConfig, path: str | Path) -> Trainer:
-        trainer = cls(config)
+    def resume(cls, config: TrainConfig, path: str | Path, fixed: dict[int, Rule] | None = None) -> Trainer:
+        trainer = cls(config, fixed)
         state = load_checkpoint(path, config.to_dict(), normalise=TrainConfig.normalised)
         try:
             trainer.load_state_dict(state)

@@ -8,7 +8,6 @@ test episode j with ``TEST_SEED + j`` (never seen in training or evaluation).
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -31,19 +30,6 @@ CURIOUS, EXPLORING = ("icm", "igx"), ("igx", "ge")
 TEST_ACTIONS = ("greedy", "sampled")
 PREY = ("learned", "evader", "frozen")
 ROOT = Path(__file__).resolve().parent.parent  # the repository: relative prey_model paths start here
-INPUTS_VARIABLE = "IGX_INPUTS"
-"""Where a run executed away from the repository (on a Ray worker, :mod:`igx_lite.lab.cluster`) finds the
-files its config names: the driver ships them into this folder under their relative paths."""
-
-
-def input_root() -> Path:
-    """Where the relative paths a config names start: ``$IGX_INPUTS`` where that is set, else the repository."""
-    return Path(os.environ.get(INPUTS_VARIABLE) or ROOT)
-
-
-def input_path(name: str) -> Path:
-    """The file a config names (``prey_model``), absolute or relative to :func:`input_root`."""
-    return input_root() / name  # an absolute name replaces the root
 
 
 @dataclass(frozen=True)
@@ -81,7 +67,9 @@ class TrainConfig:
     "frozen": the prey plays the greedy policy of a trained prey (prey_model), frozen. With
     "evader" or "frozen" only the predators learn (notebook 07, experiment 4)."""
     prey_model: str | None = None
-    """With prey = "frozen": the model.pt whose prey's actor plays (relative paths: from the repository)."""
+    """With prey = "frozen": the model.pt whose prey's actor plays (relative paths: from the repository; a
+    run away from it reads the copy shipped with it, :func:`igx_lite.lab.files.input_path`). Whether the
+    file is there is checked where the run is trained, before any work (:mod:`igx_lite.lab.run_folder`)."""
     test_actions: str = "greedy"
     """The test's actions: "greedy" (argmax of each policy) or "sampled" (a sample of each policy,
     as in training; drawn from a generator seeded by the run seed)."""
@@ -116,9 +104,6 @@ class TrainConfig:
         if (self.prey == "frozen") != (self.prey_model is not None):
             raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed with prey = {self.prey!r}: "
                               "give a model.pt exactly when prey = 'frozen'")
-        if self.prey_model is not None and not input_path(self.prey_model).is_file():
-            raise ConfigError(f"prey_model = {self.prey_model!r} is not allowed: no such file (relative paths "
-                              f"start at {input_root()})")
         if self.test_actions not in TEST_ACTIONS:
             raise ConfigError(f"test_actions = {self.test_actions!r} is not allowed: expected one of {', '.join(TEST_ACTIONS)}")
         if self.checkpoint_every % self.eval_every:

@@ -299,7 +299,7 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     hidden), a checkpoint the driver holds is resumed on the worker to the uninterrupted numbers, and the
     worker's new checkpoints come back before its files."""
     import igx_lite.lab.cluster
-    import igx_lite.train_config
+    import igx_lite.lab.files
 
     config = small_run("maddpg", seed=5, prey="frozen", prey_model=PREY_MODEL)
     train_run(config, tmp_path / "whole", progress=False)
@@ -308,7 +308,7 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
     spec = RunSpec(config, tmp_path / "killed")
     job = pack(spec)
     assert set(job["folder"]) == {"checkpoint.pt", "metrics.csv"} and set(job["inputs"]) == {PREY_MODEL}
-    monkeypatch.setattr(igx_lite.train_config, "ROOT", tmp_path / "no_repository")
+    monkeypatch.setattr(igx_lite.lab.files, "ROOT", tmp_path / "no_repository")
     monkeypatch.setattr(igx_lite.lab.cluster, "STREAM_POLL_SECONDS", 0.001)
     *checkpoints, result = train_elsewhere(job)
     assert checkpoints and all(set(c) == {"checkpoint"} for c in checkpoints)  # streamed back as they were written
@@ -324,7 +324,7 @@ def test_a_run_shipped_with_its_checkpoint_and_inputs_resumes_exactly_away_from_
 def test_a_batch_shipped_with_a_checkpoint_trains_away_from_the_repository_as_single_runs(tmp_path, monkeypatch):
     """No Ray here: a packed seed batch, its runs resuming together from the checkpoints they travelled with."""
     import igx_lite.lab.cluster
-    import igx_lite.train_config
+    import igx_lite.lab.files
 
     configs = [small_run("maddpg", seed=s, prey="frozen", prey_model=PREY_MODEL) for s in (5, 6)]
     for c in configs:
@@ -333,7 +333,7 @@ def test_a_batch_shipped_with_a_checkpoint_trains_away_from_the_repository_as_si
         kill_run(c, tmp_path / "batch" / str(c.seed), monkeypatch, die_at=2)
     specs = [RunSpec(c, tmp_path / "batch" / str(c.seed)) for c in configs]
     job = pack_batch(specs)
-    monkeypatch.setattr(igx_lite.train_config, "ROOT", tmp_path / "no_repository")
+    monkeypatch.setattr(igx_lite.lab.files, "ROOT", tmp_path / "no_repository")
     monkeypatch.setattr(igx_lite.lab.cluster, "STREAM_POLL_SECONDS", 0.001)
     *checkpoints, result = train_elsewhere(job)
     assert all(set(c) == {"checkpoint", "run"} for c in checkpoints)

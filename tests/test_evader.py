@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from igx_lite.env import TagGame
-from igx_lite.evader import evader_actions
+from igx_lite.evader import FixedAgents, evader_actions
 from igx_lite.goexplore import GoExploreConfig
 from igx_lite.lab.run_folder import MODEL, load_model, train_run
 from igx_lite.maddpg import MADDPG, MADDPGConfig
@@ -46,8 +46,7 @@ def test_with_an_evader_the_prey_acts_by_the_rule_and_the_critics_targets_assume
         assert a[P] == evader_actions(obs[P : P + 1], P, L)[0]
         obs, _, _ = game.step(a)
     # The targets: with a fixed rule, the prey's next action is the rule's, whatever its target actor says.
-    learner = MADDPG(game.obs_dims, 5, MADDPGConfig(hidden=8), seed=0)
-    learner.fixed = {P: lambda o: np.full(len(o), 2)}
+    learner = FixedAgents(MADDPG(game.obs_dims, 5, MADDPGConfig(hidden=8), seed=0), {P: lambda o: np.full(len(o), 2)})
     next_obs = torch.from_numpy(np.stack([game.reset(seed=s) for s in range(6)]))  # (B, A, D)
     rewards = torch.zeros(6, 4)
     state = learner.generator.get_state()
@@ -76,7 +75,7 @@ def test_a_model_file_keeps_the_policies_without_optimiser_state_and_plays_the_s
     state = torch.load(tmp_path / "r" / MODEL, weights_only=True)
     assert set(state) - {"format", "version"} == {"config", "actors", "curiosity"} and "optim" not in state["curiosity"]
     loaded = load_model(tmp_path / "r")
-    assert loaded.learner.fixed  # the evader comes back with the config
+    assert isinstance(loaded.learner, FixedAgents) and set(loaded.fixed) == {P}  # the evader comes back with the config
     whole = Trainer(config)
     whole.train(progress=False)
     seeds = range(3)

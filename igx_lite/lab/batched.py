@@ -33,10 +33,11 @@ from tqdm.auto import tqdm
 from igx_lite.env import CATCH_REWARD
 
 from igx_lite.errors import ConfigError
-from igx_lite.evader import FrozenPolicy, evader_actions
+from igx_lite.evader import FrozenPolicy, evader_actions, fixed_prey
 from igx_lite.goexplore import GoExplore, inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
+from igx_lite.lab.files import input_root
 from igx_lite.train import EpisodeRecord, Trainer
 from igx_lite.train_config import EVAL_SEED, TEST_SEED, TrainConfig
 
@@ -109,17 +110,19 @@ class BatchTrainer:
         # On a CPU each seed's own update (its reference's) is faster than one update of the whole stack, whose
         # activations (S x 4 x 1,024 x 64 floats) no longer fit in the caches; both give the same numbers.
         self.stacked_updates = stacked_updates
-        self.learner = BatchedMADDPG([t.learner for t in trainers])
+        self.learner = BatchedMADDPG([t.learner for t in trainers], [t.fixed for t in trainers])
         self.curiosity = BatchedICM([t.curiosity for t in trainers]) if trainers[0].curiosity is not None else None
         self.game = BatchedTagGame(self.config.game, S)
         if trainers[0].explorer is not None:  # the exploration phases' games: no step limit, as GoExplore's own
             self._explore_game = BatchedTagGame(trainers[0].explorer.game.config, S)
-        self._fixed = {i: shared_rule([f[i] for f in self.learner.fixed]) for i in self.learner.fixed[0]}
+        self._fixed = {i: shared_rule([t.fixed[i] for t in trainers]) for i in trainers[0].fixed}  # agent -> rules
         self._play_games: dict = {}  # (game config, games) -> BatchedTagGame, for evaluations and tests
 
     @classmethod
     def start(cls, configs: list[TrainConfig], stacked_updates: bool = False) -> BatchTrainer:
-        return cls([Trainer(c) for c in configs], stacked_updates=stacked_updates)
+        """Fresh trainers for ``configs``, each handed its fixed agents as :func:`igx_lite.lab.run_folder.trainer_for`
+        hands them (a frozen prey's model from :func:`igx_lite.lab.files.input_root`)."""
+        return cls([Trainer(c, fixed_prey(c, input_root())) for c in configs], stacked_updates=stacked_updates)
 
     @property
     def episode(self) -> int:
@@ -346,13 +349,14 @@ class BatchTrainer:
 
 
 class _WithLogits:
-    """A seed's MADDPG whose next ``act`` uses logits already computed for every seed at once."""
+    """A seed's learner (MADDPG, or its FixedAgents) whose next ``act`` uses logits already computed for every
+    seed at once."""
 
     def __init__(self, learner, logits: np.ndarray) -> None:
         self.learner, self.logits = learner, logits
 
     def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        return self.learner.act_from_logits(self.logits, obs, rng)
+        return self.learner.act(obs, rng, logits=self.logits)
 
 
 def numpy_forward_games(stack, obs: np.ndarray) -> np.ndarray:

@@ -71,13 +71,15 @@ def seed_noise(generators: list[torch.Generator], shape: tuple[int, ...]) -> tor
 class BatchedMADDPG:
     """S seeds' MADDPG learners (same config, same game) as one stack of S x A networks."""
 
-    def __init__(self, learners: list[MADDPG]) -> None:
+    def __init__(self, learners: list[MADDPG], rules: list[dict] | None = None) -> None:
+        """``rules``: each seed's fixed agents, agent -> rule (:class:`igx_lite.evader.FixedAgents`), whose next
+        actions the critics' targets take from the rule; none by default."""
         first = learners[0]
         self.config, self.obs_dims, self.n_actions = first.config, first.obs_dims, first.n_actions
         self.n_seeds, self.n_agents, self.max_obs_dim = len(learners), first.n_agents, first.max_obs_dim
         self.references = learners  # each seed's MADDPG, its parameters views of its rows of the stacks
         self.generators = [learner.generator for learner in learners]  # shared with the references
-        self.fixed = [learner.fixed for learner in learners]
+        self.rules = rules or [{} for _ in learners]
         self.actors = stack_modules([learner.actors for learner in learners])
         self.critics = stack_modules([learner.critics for learner in learners])
         self.target_actors = stack_modules([learner.target_actors for learner in learners])
@@ -109,7 +111,7 @@ class BatchedMADDPG:
             logits = self.target_actors(next_obs.transpose(1, 2).reshape(S * A, B, D))
             z = logits + seed_noise(self.generators, (A, B, n))
             next_actions = (z == z.amax(dim=-1, keepdim=True)).to(logits.dtype).view(S, A, B, n)
-            for s, fixed in enumerate(self.fixed):
+            for s, fixed in enumerate(self.rules):  # as FixedAgents.target_actions, seed by seed
                 for i, rule in fixed.items():
                     chosen = torch.from_numpy(np.asarray(rule(next_obs[s, :, i].numpy()), dtype=np.int64))
                     next_actions[s, i] = nn.functional.one_hot(chosen, n).to(next_actions.dtype)

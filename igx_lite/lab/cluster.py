@@ -41,9 +41,8 @@ from concurrent.futures import Executor, Future
 from pathlib import Path
 
 from igx_lite.checkpoint import atomic_write_bytes
-from igx_lite.lab.files import PACKAGE, folder_lock, remove_temporaries
+from igx_lite.lab.files import INPUTS_VARIABLE, PACKAGE, folder_lock, input_path, remove_temporaries
 from igx_lite.lab.provenance import COMMIT_VARIABLE, git_commit
-from igx_lite.train_config import INPUTS_VARIABLE, input_path
 
 RETRIES = 3
 """How often a run is sent again whose worker process or machine died under it."""

@@ -1,5 +1,6 @@
 """Files and folders of results: checked JSON reads and writes, output folders checked before any work,
-the temporaries a killed write left, the repository's own folder, and one writer per folder (a lock).
+the temporaries a killed write left, the repository's own folder, where a run finds the files its config
+names (:func:`input_path`), and one writer per folder (a lock).
 
 Every problem with a file or folder is a :class:`igx_lite.checkpoint.FileError` whose message names the
 file, says what is wrong with it and what to do; the command line prints it as one line.
@@ -30,6 +31,7 @@ import filelock
 
 import igx_lite
 from igx_lite.checkpoint import TEMPORARY_SUFFIX, FileError, atomic_write_bytes
+from igx_lite.train_config import ROOT
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
@@ -222,6 +224,22 @@ def repository_root() -> Path:
         return package_parent
     raise FileNotFoundError(f"cannot find the igx_lite repository above {here}: run from inside it, or set "
                             f"{ROOT_VARIABLE}=/path/to/the/repository")
+
+
+INPUTS_VARIABLE = "IGX_INPUTS"
+"""Where a run executed away from the repository (on a Ray worker, :mod:`igx_lite.lab.cluster`) finds the
+files its config names: the driver ships them into this folder under their relative paths."""
+
+
+def input_root() -> Path:
+    """Where the relative paths a config names start: ``$IGX_INPUTS`` where that is set, else the repository
+    (``igx_lite.train_config.ROOT``, the folder above the package)."""
+    return Path(os.environ.get(INPUTS_VARIABLE) or ROOT)
+
+
+def input_path(name: str) -> Path:
+    """The file a config names (``prey_model``), absolute or relative to :func:`input_root`."""
+    return input_root() / name  # an absolute name replaces the root
 
 
 LOCK = ".lock"

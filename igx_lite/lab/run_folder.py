@@ -25,8 +25,11 @@ from pathlib import Path
 from igx_lite.checkpoint import (CheckpointError, FileError, atomic_write_bytes, config_differences, load_checkpoint,
                                  save_checkpoint)
 from igx_lite.diagnostics import intrinsic_ratio
+from igx_lite.errors import ConfigError
+from igx_lite.evader import FrozenPolicy, fixed_prey
 from igx_lite.lab.batched import BatchTrainer, check_batch, detached
-from igx_lite.lab.files import atomic_write_json, check_output_folder, folder_lock, read_json, remove_temporaries
+from igx_lite.lab.files import (atomic_write_json, check_output_folder, folder_lock, input_path, input_root, read_json,
+                                remove_temporaries)
 from igx_lite.lab.memory import check_fits
 from igx_lite.lab.provenance import provenance
 from igx_lite.train import Trainer
@@ -96,6 +99,25 @@ def write_metrics(path: Path, rows: list[dict]) -> None:
     atomic_write_bytes(path, text.getvalue().encode())
 
 
+def trainer_for(config: TrainConfig, checkpoint: Path | None = None) -> Trainer:
+    """A trainer for ``config``, resumed from ``checkpoint`` where one is given, handed its fixed agents (a
+    frozen prey's model read where the lab finds the files a config names: :func:`igx_lite.lab.files.input_path`,
+    the shipped copy on a cluster's worker)."""
+    fixed = fixed_prey(config, input_root())
+    return Trainer(config, fixed) if checkpoint is None else Trainer.resume(config, checkpoint, fixed)
+
+
+def check_prey_model(config: TrainConfig) -> None:
+    """A frozen prey's model file, checked before any work: there, and a model igx_lite wrote."""
+    if config.prey_model is None:
+        return
+    path = input_path(config.prey_model)
+    if not path.is_file():
+        raise ConfigError(f"prey_model = {config.prey_model!r} is not allowed: no such file (relative paths "
+                          f"start at {input_root()})")
+    FrozenPolicy(str(path), config.game.n_predators)  # a file that is not a model is named now
+
+
 def train_run(config: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
               command: list[str] | str | None = None) -> dict:
     """Train (or resume) one run into ``out``, holding its lock; returns the summary."""
@@ -115,11 +137,7 @@ def check_run_folder(config: TrainConfig, out: Path, resume: bool) -> None:
     """Everything about ``out`` (and the machine) that would stop the run, checked before any work."""
     check_fits(config)
     check_output_folder(out)
-    if config.prey == "frozen":  # a file that is not a model is named now, before the run's folder exists
-        from igx_lite.evader import FrozenPolicy
-        from igx_lite.train_config import input_path
-
-        FrozenPolicy(str(input_path(config.prey_model)), config.game.n_predators)
+    check_prey_model(config)  # before the run's folder exists
     if out.exists() and not out.is_dir():
         raise RunFolderError(f"--out {out} is a file; expected a folder")
     checkpoint = out / CHECKPOINT
@@ -136,7 +154,7 @@ def check_run_folder(config: TrainConfig, out: Path, resume: bool) -> None:
 
 def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, command) -> dict:
     checkpoint = out / CHECKPOINT
-    trainer = Trainer.resume(config, checkpoint) if resume and checkpoint.exists() else Trainer(config)
+    trainer = trainer_for(config, checkpoint if resume and checkpoint.exists() else None)
     resumed_at = trainer.episode
 
     def save(t: Trainer) -> None:
@@ -206,7 +224,7 @@ def train_batch(configs: list[TrainConfig], outs: list[str | Path], progress: bo
                 (out / CHECKPOINT).unlink(missing_ok=True)
                 continue
             checkpoint = out / CHECKPOINT
-            trainer = Trainer.resume(config, checkpoint) if checkpoint.exists() else Trainer(config)
+            trainer = trainer_for(config, checkpoint if checkpoint.exists() else None)
             groups.setdefault(trainer.episode, []).append(trainer)
             folders[id(trainer)] = out
         def save(t: Trainer) -> None:
@@ -263,7 +281,7 @@ def load_model(out: str | Path) -> Trainer:
     no replay buffer, no archive (and, for runs whose model.pt keeps the policies alone, untrained critics)."""
     out = Path(out)
     config = TrainConfig.from_dict(read_summary(out)["config"])
-    trainer = Trainer(config)
+    trainer = trainer_for(config)
     state = load_checkpoint(out / MODEL, config.to_dict(), normalise=TrainConfig.normalised)
     if "learner" in state:  # written before model.pt kept the policies alone: every MADDPG network
         trainer.learner.load_state_dict(state["learner"])
