@@ -6,7 +6,8 @@
 - ``batched``, ``batched_game``, ``batched_learners``: the seed-batched engine, S seeds of one configuration
   trained in lockstep in one process, each seed's results a single run's bit for bit
 - ``cluster``: the same sweeps on a Ray cluster
-- ``files``: checked JSON reads and writes, output folders, one writer per folder (locks)
+- ``files``: checked JSON reads and writes, output folders, one writer per folder (locks), where a run finds the
+  files its config names (``IGX_INPUTS`` on a cluster's worker)
 - ``provenance``: the command, commit, machine and versions written beside every result
 - ``memory``: what a run asks of the machine, checked before a run folder builds its trainer
 - ``recheck``: retrain finished runs from their summaries and compare

@@ -77,7 +77,8 @@ class BatchedMADDPG:
         first = learners[0]
         self.config, self.obs_dims, self.n_actions = first.config, first.obs_dims, first.n_actions
         self.n_seeds, self.n_agents, self.max_obs_dim = len(learners), first.n_agents, first.max_obs_dim
-        self.references = learners  # each seed's MADDPG, its parameters views of its rows of the stacks
+        # Each seed's MADDPG (or the FixedAgents around it), its parameters views of its rows of the stacks.
+        self.references = learners
         self.generators = [learner.generator for learner in learners]  # shared with the references
         self.rules = rules or [{} for _ in learners]
         self.actors = stack_modules([learner.actors for learner in learners])
