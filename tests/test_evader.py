@@ -62,6 +62,25 @@ def test_with_an_evader_the_prey_acts_by_the_rule_and_the_critics_targets_assume
     torch.testing.assert_close(y, by_hand)
 
 
+def test_fixed_agents_leave_every_random_draw_and_the_other_agents_actions_as_they_were():
+    """The wrapper draws the learner's noise for every agent, the fixed ones too: a run's numbers do not move."""
+    game = TagGame(small_run().game)
+    plain = MADDPG(game.obs_dims, 5, MADDPGConfig(hidden=8), seed=0)
+    wrapped = FixedAgents(MADDPG(game.obs_dims, 5, MADDPGConfig(hidden=8), seed=0), {P: lambda o: np.full(len(o), 2)})
+    rng_plain, rng_wrapped = np.random.default_rng(1), np.random.default_rng(1)
+    obs = game.reset(seed=3)
+    for _ in range(5):
+        a, b = plain.act(obs, rng_plain), wrapped.act(obs, rng_wrapped)
+        assert np.array_equal(a[:P], b[:P]) and b[P] == 2
+        obs, _, _ = game.step(b)
+    assert rng_plain.bit_generator.state == rng_wrapped.bit_generator.state
+    obs = torch.from_numpy(np.stack([game.reset(seed=s) for s in range(6)]))  # (B, A, D)
+    batch = (obs, torch.zeros(6, 4, dtype=torch.int64), torch.zeros(6, 4), obs)
+    plain.update(*batch)
+    wrapped.update(*batch)
+    assert torch.equal(plain.generator.get_state(), wrapped.generator.get_state())  # the same Gumbel draws
+
+
 def test_go_explore_without_curiosity_explores_and_learns_from_extrinsic_rewards_only(tmp_path):
     summary = train_run(small_run("ge", seed=6, goexplore=GoExploreConfig(explore_steps=5)), tmp_path / "r", progress=False)
     assert summary["explore_steps"] == 30 and "explore" in summary["exploration"]
