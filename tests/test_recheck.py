@@ -73,3 +73,20 @@ def test_metrics_that_are_nan_in_both_runs_are_the_same(tmp_path):
     assert "nan" in (tmp_path / "a" / "metrics.csv").read_text().splitlines()[1]
     [result] = recheck([tmp_path / "a"], scratch=tmp_path / "scratch", workers=1, progress=False, batch_seeds=1)
     assert reproduced(result) and result["first_difference"] is None
+
+
+def test_a_model_saved_before_a_config_field_existed_is_compared_on_what_it_holds(tmp_path):
+    """model.pt of an older run lacks fields added to the config since (their defaults): the recheck compares the
+    weights and the config with those fields filled in, so such a run is not called different for it; a stored
+    value that differs still is."""
+    from igx_lite.lab.recheck import compare_runs
+
+    train_run(small_run("igx", seed=4), tmp_path / "a", progress=False)
+    train_run(small_run("igx", seed=4), tmp_path / "b", progress=False)
+    model = torch.load(tmp_path / "a" / "model.pt", weights_only=True)
+    del model["config"]["goexplore"]["fill"]  # as saved before GoExploreConfig.fill existed
+    torch.save(model, tmp_path / "a" / "model.pt")
+    assert compare_runs(tmp_path / "a", tmp_path / "b")["model"] is True
+    model["config"]["goexplore"]["explore_steps"] += 1
+    torch.save(model, tmp_path / "a" / "model.pt")
+    assert compare_runs(tmp_path / "a", tmp_path / "b")["model"] is False

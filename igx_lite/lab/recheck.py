@@ -74,6 +74,15 @@ def same_values(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
+def stored_model(folder: Path) -> dict:
+    """A run's ``model.pt``, its config with every field present: a run saved before a field existed holds the
+    same config without it (its default), so only the weights and the values it uses are compared."""
+    from igx_lite.train_config import TrainConfig
+
+    model = torch.load(folder / MODEL, weights_only=True)
+    return {**model, "config": TrainConfig.normalised(model["config"])}
+
+
 def compare_runs(committed: Path, retrained: Path) -> dict:
     """What of ``retrained`` equals ``committed``: metrics (but wall time), the summary's results, the model."""
     a, b = read_summary(committed), read_summary(retrained)
@@ -91,7 +100,7 @@ def compare_runs(committed: Path, retrained: Path) -> dict:
         "endpoint": [s["test"].get(ENDPOINT) for s in (a, b)],
         "metrics": first_difference(*rows) is None,
         "summary": all(same_values(a.get(k), b.get(k)) for k in SAME_KEYS),
-        "model": same_values(*(torch.load(f / MODEL, weights_only=True) for f in (committed, retrained))) if kept else None,
+        "model": same_values(*(stored_model(f) for f in (committed, retrained))) if kept else None,
     }
 
 
