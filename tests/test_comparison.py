@@ -13,7 +13,7 @@ from igx_lite.rollout import play_episode, random_policy
 from igx_lite.viz.comparison import arm_root, write_comparison
 from igx_lite.viz.palette import FALLBACK_COLORS, label_colors, method_color
 from igx_lite.viz.recording import VIEW_BOUNDS_HALF, view_half
-from test_recording import blueprint_views, one_each, read, rgba, view_bounds
+from test_recording import blueprint_views, one_each, read, rgba, unlabelled_agents, view_bounds
 
 STEPS = 10
 pytestmark = pytest.mark.filterwarnings("error::rerun.error_utils.RerunWarning")
@@ -97,6 +97,11 @@ def test_a_zoomed_out_view_per_arm_appears_only_when_an_agent_leaves_the_arenas_
                                                                                         "Go-Explore (live)": b})))
     zoomed = {n: b for n, b in bounds.items() if "zoomed out" in n}
     assert len(zoomed) == 2 and all(b["x_range"][1] >= 6.0 for b in zoomed.values())
+    # Zoomed out the agents are a few pixels apart: each zoomed-out view hides its arm's name labels (a smudge).
+    hidden = unlabelled_agents(blueprint_views(tmp_path / "far.rrd"), scene)
+    agents = scene.names[: scene.n_agents]
+    assert hidden == {f"{label} · zoomed out, every frame": {f"{arm_root(label)}world/agents/{n}" for n in agents}
+                      for label in ("MADDPG", "Go-Explore (live)")}
 
 
 def test_episode_k_of_every_arm_starts_on_the_same_frame_when_lengths_differ(tmp_path):

@@ -281,8 +281,8 @@ def test_the_layout_opens_for_a_first_look(recorded):
 def test_intrinsic_rewards_have_their_own_plot_apart_from_extrinsic(episodes, recorded):
     path, _ = recorded
     names = [v["ViewBlueprint:display_name"][0][0] for v in blueprint_views(path).values() if "ViewBlueprint:display_name" in v]
-    assert "intrinsic rewards · every agent" in names
-    assert "rewards · predators" in names and "rewards · prey" in names
+    assert "intrinsic rewards · every agent (arena colours)" in names
+    assert "rewards · predators (shared, 3 alike: one line)" in names and "rewards · prey (green)" in names
 
 
 def test_writing_leaves_the_global_recording_alone(episodes, tmp_path):
@@ -347,7 +347,8 @@ def test_bad_input_raises_one_clear_error_and_writes_nothing(what, args, kwargs,
 
 
 def test_episode_recordings_open_paused_on_the_global_step_timeline(episodes, tmp_path):
-    """Not playing away from the reader: the time panel opens paused, on the global step (Space plays it)."""
+    """Not playing away from the reader: the time panel opens paused, on the global step (Space plays it, as the
+    notes say)."""
     from rerun.blueprint.components import PlayState
 
     scene, traces = episodes
@@ -361,3 +362,129 @@ def test_episode_recordings_open_paused_on_the_global_step_timeline(episodes, tm
             panel.update({name: batch.column(name).to_pylist() for name in batch.schema.names})
     assert panel["TimePanelBlueprint:timeline"] == [["global_step"]]
     assert panel["TimePanelBlueprint:play_state"] == [[PlayState.Paused.value]]
+    notes = read(path)[0]["/about"]["TextDocument:text"]
+    assert all("Space plays and pauses" in t[0] for t in notes)
+
+
+# ---------------------------------------------------------------------------
+# Read at a glance, at 1500 x 900 (issue 37): the stored layout and styles
+# ---------------------------------------------------------------------------
+SCREEN = (1500, 830)
+"""The viewer's room for views at 1500 x 900 in a browser, side panels and time panel collapsed (measured in
+headless Chromium: a 36 px top bar and a 34 px play bar)."""
+PLOT_HEIGHT = 200
+"""Every plot pane is at least this tall at :data:`SCREEN` (the layout before this gave five plots about 70 px)."""
+
+
+def pane_sizes(views: dict, screen=SCREEN) -> dict:
+    """Each view's name -> its pane's (width, height) in pixels on ``screen``, as the stored blueprint's containers
+    share it out (Horizontal and Vertical by their shares, Grid by its columns, Tabs each child the whole)."""
+    import uuid
+
+    def key(entity):
+        return entity.rsplit("/", 1)[-1]
+
+    parts = {f"{kind}/{key(e)}": v for e, v in views.items() for kind in ("view", "container")
+             if e.startswith(f"/{kind}/") and e.count("/") == 2}
+    root = "container/" + str(uuid.UUID(bytes=bytes(views["/viewport"]["ViewportBlueprint:root_container"][0][0])))
+    sizes = {}
+
+    def share(n, shares):
+        shares = shares or [1.0] * n
+        return [s / sum(shares) for s in shares]
+
+    def place(part, w, h):
+        v = parts[part]
+        if part.startswith("view/"):
+            sizes[v["ViewBlueprint:display_name"][0][0]] = (w, h)
+            return
+        kind, children = v["ContainerBlueprint:container_kind"][0][0], v["ContainerBlueprint:contents"][0]
+        if kind == 1:  # tabs
+            for c in children:
+                place(c, w, h)
+        elif kind == 2:  # horizontal
+            for c, s in zip(children, share(len(children), (v.get("ContainerBlueprint:col_shares") or [None])[0])):
+                place(c, w * s, h)
+        elif kind == 3:  # vertical
+            for c, s in zip(children, share(len(children), (v.get("ContainerBlueprint:row_shares") or [None])[0])):
+                place(c, w, h * s)
+        else:  # grid
+            cols = (v.get("ContainerBlueprint:grid_columns") or [[None]])[0][0] or 1
+            rows = -(-len(children) // cols)
+            for c in children:
+                place(c, w / cols, h / rows)
+
+    place(root, *screen)
+    return sizes
+
+
+def unlabelled_agents(views: dict, scene, root: str = "") -> dict:
+    """Each spatial view's name -> the agents whose name labels it hides (an override ``show_labels=False``)."""
+    names = {e.rsplit("/", 1)[-1]: v["ViewBlueprint:display_name"][0][0] for e, v in views.items()
+             if e.startswith("/view/") and "ViewBlueprint:display_name" in v}
+    hidden = defaultdict(set)
+    for entity, v in views.items():
+        if "/overrides/" in entity and v.get("Points2D:show_labels") == [[False]]:
+            view = entity.split("/")[2]
+            hidden[names[view]].add(entity.split("/overrides/")[1].split("/visualizers/")[0])
+    return hidden
+
+
+def test_zoomed_out_views_draw_no_name_labels_where_agents_overlap(episodes, recorded):
+    """Zoomed out, the agents are a few pixels apart: their labels were a smudge, so that view hides them all."""
+    scene, _ = episodes
+    path, _ = recorded
+    hidden = unlabelled_agents(blueprint_views(path), scene)
+    assert hidden["zoomed out · every frame"] == {f"world/agents/{n}" for n in scene.names[: scene.n_agents]}
+    assert not any(name.startswith("arena") for name in hidden)  # the arena keeps its labels
+
+
+def test_agents_are_drawn_above_landmarks_and_landmarks_above_lines(episodes, recorded):
+    scene, _ = episodes
+    _, (_, static) = recorded
+    agents = {static[f"/world/agents/{n}"]["Points2D:draw_order"][0][0] for n in scene.names[: scene.n_agents]}
+    landmarks = {static[f"/world/landmarks/{n}"]["Points2D:draw_order"][0][0] for n in scene.names[scene.n_agents :]}
+    assert min(agents) > max(landmarks) > 20.0  # rerun draws lines (rings, trails, the arena) at 20 by default
+
+
+def test_every_plot_pane_is_tall_enough_to_read_at_1500_by_900(episodes, recorded):
+    path, _ = recorded
+    views = blueprint_views(path)
+    sizes = pane_sizes(views)
+    plots = {n: s for n, s in sizes.items() if n.startswith(("rewards", "intrinsic", "returns"))}
+    assert len(plots) == 4 and all(h >= PLOT_HEIGHT for _, h in plots.values()), plots
+    arena = next(s for n, s in sizes.items() if n.startswith("arena"))
+    assert min(arena) >= 550, arena  # the arena stays the largest view
+    collapsed = rrb.components.PanelState.Collapsed.value
+    assert views["/time_panel"]["TimePanelBlueprint:state"] == [[collapsed]]  # its play bar only, no entity tree
+
+
+def test_plots_have_no_legend_box_one_line_for_shared_rewards_and_room_around_their_values(episodes, recorded):
+    """A legend box covered the first episode: the titles name the lines instead. The predators share their
+    rewards, so one line stands for them; each y range holds its values with a margin (a +10 is not cut)."""
+    scene, traces = episodes
+    path, _ = recorded
+    views = blueprint_views(path)
+    names = {e.rsplit("/", 1)[-1]: v["ViewBlueprint:display_name"][0][0] for e, v in views.items()
+             if e.startswith("/view/") and "ViewBlueprint:display_name" in v}
+    legends = {names[e.split("/")[2]]: v["PlotLegend:visible"] for e, v in views.items() if "PlotLegend:visible" in v}
+    assert len(legends) == 4 and all(v == [[False]] for v in legends.values()), legends
+    queries = {names[e.split("/")[2]]: v["ViewContents:query"][0] for e, v in views.items() if "ViewContents:query" in v}
+    predators = next(q for n, q in queries.items() if n.startswith("rewards · predators"))
+    assert predators == [f"+ /rewards/{scene.names[0]}/extrinsic"]
+    ranges = {names[e.split("/")[2]]: v["ScalarAxis:range"][0][0] for e, v in views.items() if "ScalarAxis:range" in v}
+    top = max(float(t.rewards[:, 0].max()) for t in traces)
+    prey = min(float(t.rewards[:, 3].min()) for t in traces)
+    assert next(r for n, r in ranges.items() if n.startswith("rewards · predators"))[1] > top
+    assert next(r for n, r in ranges.items() if n.startswith("rewards · prey"))[0] < prey
+
+
+def test_the_notes_say_which_episode_shows_and_what_the_rings_are(episodes, recorded):
+    _, traces = episodes
+    _, (temporal, _) = recorded
+    notes = temporal["/about"]
+    texts = [t[0] for t in notes["TextDocument:text"]]
+    assert notes["step"] == [0] * len(traces) and notes["episode"] == list(range(len(traces)))
+    assert [t.splitlines()[0] for t in texts] == [f"### Episode {k + 1} of {len(traces)} · reset seed {t.seed}"
+                                                  for k, t in enumerate(traces)]
+    assert all("**Rings**" in t and "radius 0.5" in t for t in texts)

@@ -174,38 +174,70 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
     plt.close("all")
 
 
-def write_recordings(specs: list[RunSpec], folder: Path) -> None:
-    """A short recording of test episodes of seed 0's trained policy, for every group of this regime
-    (``<group>.rrd``), and one sampled test episode under full observability (``<group>_full_view.rrd``)."""
-    from igx_lite.env import TagGame
-    from igx_lite.lab.run_folder import MODEL, load_model
-    from igx_lite.rollout import play_episode
-    from igx_lite.train_config import TEST_SEED
-    from igx_lite.viz.curiosity_maps import play_with_curiosity
-    from igx_lite.viz.recording import write_episodes
+def write_recordings(specs: list[RunSpec], folder: Path, redraw: bool = False) -> None:
+    """The recordings of seed 0's trained policy for every group of this regime (:func:`write_group_recordings`),
+    each drawn only when missing or when its model changed (:func:`igx_lite.lab.files.drawn_from`); ``redraw``
+    draws them all again (after a change to how recordings are drawn: :func:`redraw_recordings`)."""
+    from igx_lite.lab.run_folder import MODEL
 
     for spec in specs:
         if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live
             continue
         name, sources = spec.out.parent.name, [spec.out / MODEL]
         targets = [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
-        if all(drawn_from(target, sources) for target in targets):
+        if not redraw and all(drawn_from(target, sources) for target in targets):
             continue  # drawn from this very model already
-        trainer = load_model(spec.out)
-        game = trainer.eval_game
-        seeds = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)
-        if trainer.curiosity is not None:
-            traces = [play_with_curiosity(game, trainer.learner, trainer.curiosity, s) for s in seeds]
-        else:
-            traces = [play_episode(game, trainer.learner.act, s) for s in seeds]
-        write_episodes(targets[0], game.scene(), traces, recording_id=f"{folder.name}/{name}")
-        # The paper's test setting as read in notebook 04: every agent sees everything, actions sampled.
-        full = TagGame(dataclasses.replace(trainer.config.game, view_radius=None))
-        rng = np.random.default_rng([trainer.config.seed, 4])  # the stream Trainer.test(actions="sampled") uses
-        trace = play_episode(full, lambda obs: trainer.learner.act(obs, rng), TEST_SEED)
-        write_episodes(targets[1], full.scene(), [trace], recording_id=f"{folder.name}/{name}_full_view")
+        write_group_recordings(spec.out, targets, f"{folder.name}/{name}")
         for target in targets:
             note_drawn(target, sources)
+
+
+def write_group_recordings(run: Path, targets: list[Path], recording_id: str) -> None:
+    """Two recordings of the trained policy in the run folder ``run``, each of RECORDED_EPISODES test episodes
+    (test seeds from TEST_SEED on): ``targets[0]`` under the run's own test observations and greedy actions, with
+    its curiosity where it has one; ``targets[1]`` under full observability with sampled actions, the episodes
+    that the run's ``full_view_sampled`` test plays (the same random stream, ``Trainer.test``)."""
+    from igx_lite.env import TagGame
+    from igx_lite.lab.run_folder import load_model
+    from igx_lite.rollout import play_episode
+    from igx_lite.train_config import TEST_SEED
+    from igx_lite.viz.curiosity_maps import play_with_curiosity
+    from igx_lite.viz.recording import write_episodes
+
+    trainer = load_model(run)
+    game = trainer.eval_game
+    seeds = range(TEST_SEED, TEST_SEED + RECORDED_EPISODES)
+    if trainer.curiosity is not None:
+        traces = [play_with_curiosity(game, trainer.learner, trainer.curiosity, s) for s in seeds]
+    else:
+        traces = [play_episode(game, trainer.learner.act, s) for s in seeds]
+    write_episodes(targets[0], game.scene(), traces, recording_id=recording_id)
+    # The paper's test setting as read in notebook 04: every agent sees everything, actions sampled.
+    full = TagGame(dataclasses.replace(trainer.config.game, view_radius=None))
+    rng = np.random.default_rng([trainer.config.seed, 4])  # the stream Trainer.test(actions="sampled") uses
+    traces = [play_episode(full, lambda obs: trainer.learner.act(obs, rng), s) for s in seeds]
+    write_episodes(targets[1], full.scene(), traces, recording_id=f"{recording_id}_full_view")
+
+
+def redraw_recordings(out: str | Path = "data", regimes=("default", "live", "per-step")) -> list[Path]:
+    """Draw every committed episode recording again from its run's model (``out/<regime>/<group>/seed_0``), for
+    every group with a model, whatever ``sources.json`` says: after a change to how recordings are drawn, where
+    no model changed. The training recording and experiment 4's are drawn by their own writers
+    (:func:`write_training_recording`, :func:`igx_lite.experiments.exp4.write_exp4_recordings`). Returns the
+    files written."""
+    from igx_lite.lab.run_folder import MODEL
+
+    written = []
+    for regime in regimes:
+        folder = Path(out) / regime
+        for model in sorted(folder.glob(f"*/seed_0/{MODEL}")):
+            name = model.parent.parent.name
+            targets = [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
+            write_group_recordings(model.parent, targets, f"{regime}/{name}")
+            for target in targets:
+                note_drawn(target, [model])
+            written += targets
+    return written
 
 
 def load_results(out: str | Path = "data", preset: str = "default") -> dict:

@@ -34,7 +34,7 @@ from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz.palette import label_colors
 from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, role_names,
-                                    series_keys_of, view_half, write_recording)
+                                    series_keys_of, unlabelled, view_half, write_recording)
 from igx_lite.viz.recording_checks import check_traces
 from igx_lite.viz.recording_layers import rgb8
 
@@ -80,11 +80,12 @@ def check_arms(scene: Scene, arms: Mapping[str, Sequence[EpisodeTrace]]) -> dict
     return arms
 
 
-def comparison_blueprint(labels: Sequence[str], half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
+def comparison_blueprint(labels: Sequence[str], half: float = VIEW_BOUNDS_HALF, scene: Scene | None = None) -> rrb.Blueprint:
     """The layout: one arena per arm across the top, each filling its view (``[-VIEW_BOUNDS_HALF,
     VIEW_BOUNDS_HALF]^2``); below them the catches so far in the episode and the catches per episode, every
     arm in one plot of each, and, when an agent leaves those bounds, a zoomed-out view per arm
-    (``[-half, half]^2``). Side panels collapsed, the time panel to its play bar, paused at the start."""
+    (``[-half, half]^2``), the agents' name labels hidden there (``scene``: whose), where they would overlap
+    in a smudge. Side panels collapsed, the time panel to its play bar, paused at the start."""
     arena = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]
     corner = rrb.PlotLegend(corner="LeftTop")
     arenas = [rrb.Spatial2DView(name=f"{label} · arena, +y up", origin=f"{arm_root(label)}world",
@@ -97,7 +98,9 @@ def comparison_blueprint(labels: Sequence[str], half: float = VIEW_BOUNDS_HALF) 
     if half > VIEW_BOUNDS_HALF:  # someone left the arena's view: show where they went
         every = [-half, half]
         below += [rrb.Spatial2DView(name=f"{label} · zoomed out, every frame", origin=f"{arm_root(label)}world",
-                                    visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every)) for label in labels]
+                                    visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every),
+                                    overrides=unlabelled(scene, arm_root(label)) if scene is not None else None)
+                  for label in labels]
     return rrb.Blueprint(
         rrb.Vertical(rrb.Horizontal(*arenas), rrb.Horizontal(*below), row_shares=[3, 1]),
         rrb.BlueprintPanel(state="collapsed"),
@@ -131,7 +134,7 @@ def write_comparison(path: str | os.PathLike, scene: Scene, arms: Mapping[str, S
                 log_episode(rec, scene, trace, int(start), episode, root)
                 log_catches(rec, label, trace, int(start), episode)
 
-    return write_recording(path, comparison_blueprint(list(arms), half), log, app_id=app_id,
+    return write_recording(path, comparison_blueprint(list(arms), half, scene), log, app_id=app_id,
                            recording_id=recording_id)
 
 

@@ -50,7 +50,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from igx_lite.checkpoint import atomic_write_bytes
-from igx_lite.env import Scene
+from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz import palette
 from igx_lite.viz.palette import PREDATOR_COLORS, PREY_COLORS
@@ -64,7 +64,7 @@ VIEW_CIRCLE_POINTS = 48
 """Corners of the polygon that draws an agent's view radius."""
 VIEW_ALPHA = 0.35
 """Opacity of the view circle (0: invisible, 1: the agent's colour)."""
-VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.006
+VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.01
 """Half-widths of the lines, in arena units."""
 ARENA_HALF = 1.0
 """The arena is [-ARENA_HALF, ARENA_HALF]^2, where the prey's boundary penalty grows fast."""
@@ -72,6 +72,15 @@ VIEW_BOUNDS_HALF = 1.5
 """The 2D view opens on at least [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2, wider if an agent goes further."""
 VIEW_MARGIN = 1.05
 """The bounds reach this factor beyond the furthest agent."""
+PLOT_MARGIN = 0.12
+"""A plot's y range reaches this share of its values' span beyond them (points at +10 not cut at the edge)."""
+TIME_MARGIN = 0.05
+"""A plot's x range reaches this share of the recording's frames beyond them (the last tick's label not cut)."""
+LANDMARK_DRAW_ORDER, AGENT_DRAW_ORDER = 25.0, 40.0
+"""Landmarks are drawn above the lines (rerun's default for lines: 20) and agents above landmarks: a predator on a
+landmark stays in sight."""
+PREDATOR_COLOR_NAMES = ("red", "magenta", "violet")
+"""The words for :data:`~igx_lite.viz.palette.PREDATOR_COLORS`, in the notes and titles."""
 
 Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see episode_times
 
@@ -100,47 +109,116 @@ def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
     return max(VIEW_BOUNDS_HALF, VIEW_MARGIN * furthest)
 
 
-def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
-    """The default layout, made for a first look: the arena filling its view (``[-VIEW_BOUNDS_HALF,
-    VIEW_BOUNDS_HALF]^2``) with a small zoomed-out view below it that holds every agent of every frame
-    (``[-half, half]^2``); on the right the rewards per role, a plot per extra reward (e.g. intrinsic) and
-    the returns, one point per episode. Titles put the distinguishing word first; the side panels start
-    collapsed and the timeline paused, at its start."""
+def unlabelled(scene: Scene, root: str = "") -> dict:
+    """A view's overrides that hide the agents' name labels: in a zoomed-out view the agents are a few pixels
+    apart and their labels a smudge. An override, not a view default: each agent's own style asks for its label
+    (:func:`log_scene`), and an entity's own value wins over a view's default."""
+    return {f"{root}world/agents/{name}": [rr.Points2D.from_fields(show_labels=False)]
+            for name in scene.names[: scene.n_agents]}
+
+
+def shared_predator_rewards(scene: Scene, traces: Sequence[EpisodeTrace]) -> bool:
+    """Whether every predator got the same extrinsic reward at every step (the game shares +10 per catch):
+    then their lines would lie on one another, and one line stands for all."""
+    P = scene.n_predators
+    return P > 1 and all(np.array_equal(t.rewards[:, :P], np.repeat(t.rewards[:, :1], P, axis=1)) for t in traces)
+
+
+def value_range(values: Sequence[np.ndarray]) -> tuple[float, float]:
+    """A plot's y range that holds ``values`` and 0 with a margin of PLOT_MARGIN of the span above and below: a
+    point at +10 sits inside the plot, not on its edge (all zero: -1 to 1)."""
+    flat = np.concatenate([np.ravel(v) for v in values]) if values else np.zeros(1)
+    lo, hi = float(min(0.0, np.nanmin(flat))), float(max(0.0, np.nanmax(flat)))
+    span = hi - lo if hi > lo else 1.0 / PLOT_MARGIN
+    return lo - PLOT_MARGIN * span, hi + PLOT_MARGIN * span
+
+
+def time_range(traces: Sequence[EpisodeTrace]) -> rrb.TimeAxis:
+    """The plots' x axis: every frame of episodes that follow one another, with a margin of TIME_MARGIN of
+    them at each end, so that the first and last ticks' labels are not cut at the plot's edges."""
+    last = sum(t.length + 1 for t in traces) - 1
+    margin = max(1, round(TIME_MARGIN * last))
+    return rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=-margin),
+                                                 end=rrb.TimeRangeBoundary.absolute(seq=last + margin)))
+
+
+def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF,
+              traces: Sequence[EpisodeTrace] = ()) -> rrb.Blueprint:
+    """The default layout, made for a first look at 1500 x 900: on the left the arena filling its view
+    (``[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2``); on the right, on top, a small zoomed-out view that holds every
+    agent of every frame (``[-half, half]^2``, no name labels) beside the notes (``about``: which episode shows, what
+    the rings and lines are), and under them, two by two, the rewards per role (one line for the predators when
+    they share them), a plot per extra reward (e.g. intrinsic) and the returns, one point per episode. The plots
+    carry no legend box (it covered the first episode): their titles and the notes name the lines by colour; each
+    y range holds its values with a margin (``traces``). Titles put the distinguishing word first; the side
+    panels start collapsed, the time panel to its play bar, the timeline paused at its start."""
     agents = scene.names[: scene.n_agents]
     predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
     arena, every = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], [-half, half]
     extras = [key for key in series_keys if key != "extrinsic"]
-    corner = rrb.PlotLegend(corner="LeftTop")  # out of the way of the late steps, where the rewards come
+    P, shared = scene.n_predators, shared_predator_rewards(scene, traces)
+    no_legend = rrb.PlotLegend(visible=False)  # a legend box covers the first episode; the titles name the lines
 
-    def plot(name: str, contents) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, origin="rewards", contents=contents, plot_legend=corner)
+    x = time_range(traces) if traces else None
 
+    def plot(name: str, contents, values, origin: str = "rewards") -> rrb.TimeSeriesView:
+        y = rrb.ScalarAxis(range=value_range(values)) if traces else None
+        return rrb.TimeSeriesView(name=name, origin=origin, contents=contents, plot_legend=no_legend, axis_y=y,
+                                  axis_x=x)
+
+    colours = ", ".join(PREDATOR_COLOR_NAMES[k % len(PREDATOR_COLOR_NAMES)] for k in range(len(predators)))
     plots = [
         # One plot per role: predators share +10 per catch, the prey's rewards are negative, so one axis for
         # both would flatten both.
-        plot("rewards · predators", [f"+ /rewards/{name}/extrinsic" for name in predators]),
-        plot("rewards · prey", [f"+ /rewards/{name}/extrinsic" for name in prey]),
-        *[plot(f"{key} rewards · every agent", [f"+ /rewards/{name}/{key}" for name in agents]) for key in extras],
-        rrb.TimeSeriesView(name="returns · one point per episode (extrinsic)", origin="episode/return",
-                           plot_legend=corner),
+        plot(f"rewards · predators (shared, {len(predators)} alike: one line)" if shared
+             else f"rewards · predators ({colours})",
+             [f"+ /rewards/{name}/extrinsic" for name in (predators[:1] if shared else predators)],
+             [t.rewards[:, :P] for t in traces]),
+        plot("rewards · prey (green)", [f"+ /rewards/{name}/extrinsic" for name in prey], [t.rewards[:, P:] for t in traces]),
+        *[plot(f"{key} rewards · every agent (arena colours)", [f"+ /rewards/{name}/{key}" for name in agents],
+               [t.extras[key] for t in traces if key in t.extras]) for key in extras],
+        plot("returns · one point per episode", [f"+ /episode/return/{name}" for name in
+                                                 (predators[:1] if shared else predators) + prey],
+             [t.returns for t in traces], origin="episode/return"),
     ]
+    zoomed = rrb.Spatial2DView(name="zoomed out · every frame", origin="world", overrides=unlabelled(scene),
+                               visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every))
     return rrb.Blueprint(
         rrb.Horizontal(
             # The arena about as wide as it is tall, so that it fills its view.
             rrb.Spatial2DView(name=f"arena · +y up, {len(predators)} predators, {len(prey)} prey", origin="world",
                               visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)),
             rrb.Vertical(
-                rrb.Spatial2DView(name="zoomed out · every agent, every frame", origin="world",
-                                  visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every)),
-                *plots,
-                row_shares=[2] + [1] * len(plots),
+                rrb.Horizontal(zoomed, rrb.TextDocumentView(name="about · this episode", origin="about")),
+                rrb.Grid(*plots, grid_columns=2),
+                row_shares=[1, 2],
             ),
             column_shares=[2, 3],
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="global_step", play_state="paused"),  # press play (or Space) to watch
+        # Collapsed to its play bar: expanded, it took a fifth of the height to list entity names (adversary_0/)
+        # that the screen calls otherwise. Press play (or Space) to watch.
+        rrb.TimePanel(timeline="global_step", play_state="paused", state="collapsed"),
     )
+
+
+def about_text(scene: Scene, trace: EpisodeTrace, k: int, n: int) -> str:
+    """The notes beside the views while episode ``k`` (0-based) of ``n`` shows: which one it is, how it went,
+    and what each drawn thing means (Markdown)."""
+    P = scene.n_predators
+    catches = int(round(trace.returns[0] / CATCH_REWARD))  # every predator gets CATCH_REWARD per contact
+    seed = "" if trace.seed is None else f" · reset seed {trace.seed}"
+    ring = ("" if scene.view_radius is None else
+            f"- **Rings**: what each agent sees (radius {scene.view_radius:g}); beyond it, nothing.\n")
+    colours = ", ".join(PREDATOR_COLOR_NAMES[j % len(PREDATOR_COLOR_NAMES)] for j in range(P))
+    return (f"### Episode {k + 1} of {n}{seed}\n"
+            f"{trace.length} steps; {catches} catch{'es' * (catches != 1)} (predators +{CATCH_REWARD:g} each, "
+            f"shared); the prey's return {float(trace.returns[P:].sum()):+.1f}.\n\n"
+            f"- **Discs**: predators {colours}; the prey green; grey: landmarks (obstacles).\n{ring}"
+            f"- **Lines**: where each agent was in the last {TRAIL_FRAMES} frames.\n"
+            f"- **Square**: the arena; outside it the prey is punished.\n"
+            "- Space plays and pauses; the plots run over all the episodes.")
 
 
 # ---------------------------------------------------------------------------
@@ -157,6 +235,7 @@ def write_episodes(
     recording_id: str | None = None,
     layers: Sequence[GridLayer | PathLayer | SeriesLayer | TextLayer] = (),
     default_blueprint: rrb.Blueprint | None = None,
+    notes: bool = True,
 ) -> Path:
     """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
 
@@ -169,7 +248,8 @@ def write_episodes(
     Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
     grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive) and
     paths (e.g. exploration phases), and series (e.g. training metrics).
-    ``default_blueprint`` replaces :func:`blueprint` as the layout stored in the file.
+    ``default_blueprint`` replaces :func:`blueprint` as the layout stored in the file. ``notes``: at each
+    episode's first frame, the notes the layout shows beside the views (``about``, :func:`about_text`).
 
     The file appears under its name only once complete: it is written beside
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
@@ -181,12 +261,15 @@ def write_episodes(
 
     keys = series_keys_of(traces)
     if default_blueprint is None:
-        default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
+        default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents), traces)
 
     def log(rec: rr.RecordingStream) -> None:
         log_scene(rec, scene, keys)
-        for trace, start, episode in zip(traces, starts, episode_ids):
+        for k, (trace, start, episode) in enumerate(zip(traces, starts, episode_ids)):
             log_episode(rec, scene, trace, start, episode)
+            if notes:
+                text = rr.TextDocument.columns(text=[about_text(scene, trace, k, len(traces))], media_type=["text/markdown"])
+                rec.send_columns("about", indexes=episode_times(start, episode, np.zeros(1, np.int64)), columns=text)
         log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
 
     return write_recording(path, default_blueprint, log, app_id=app_id, recording_id=recording_id)
@@ -267,10 +350,12 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str], roo
     for i, name in enumerate(scene.names):
         if i < scene.n_agents:
             entity, label, class_id = f"{root}world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
+            order = AGENT_DRAW_ORDER
         else:
             entity, label, class_id = f"{root}world/landmarks/{name}", None, LANDMARK  # hover names it; labels overlap
+            order = LANDMARK_DRAW_ORDER
         style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id,
-                                        show_labels=label is not None)
+                                        show_labels=label is not None, draw_order=order)
         rec.log(entity, style, static=True)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         if scene.view_radius is not None:
@@ -280,7 +365,9 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str], roo
         trail_style = rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i])
         rec.log(f"{root}world/trails/{name}", trail_style, static=True)
         for key in series_keys:
-            rec.log(f"{root}rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
+            # Min and max of the steps a pixel holds: rerun's default, their average, drew a catch's +10 as +5.
+            rec.log(f"{root}rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}",
+                                                                  aggregation_policy="minmax"), static=True)
         rec.log(f"{root}episode/return/{name}", rr.SeriesPoints(colors=rgb[i], names=f"{roles[i]} return", markers="circle",
                                                           marker_sizes=4.0), static=True)
 

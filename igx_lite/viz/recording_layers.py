@@ -55,10 +55,12 @@ class GridLayer:
     ``centers`` (N, 2) cell centres in arena units (game coordinates), ``values`` (N,),
     ``cell`` the cell's side. Colours run through ``colormap`` (a matplotlib name) from
     ``vmin`` (default the smallest value) to ``vmax`` (default the largest); pass both to
-    keep one scale over a whole recording. ``color`` (RGB floats in [0, 1]) paints every
-    cell alike instead. ``episode`` places the layer on the ``episode`` timeline too;
-    ``class_id`` names it in the annotation context. An empty layer (N = 0) clears the
-    previous one.
+    keep one scale over a whole recording; ``scale="log"`` places a value ``v`` at
+    ``log(1 + v - vmin) / log(1 + vmax - vmin)`` of the map (values bunched near ``vmin`` spread out).
+    ``color`` (RGB floats in [0, 1]) paints every cell alike instead. ``episode`` places the
+    layer on the ``episode`` timeline too; ``class_id`` names it in the annotation context.
+    ``disc``: each cell's disc radius, as a share of ``cell`` (0.5: discs touch). An empty
+    layer (N = 0) clears the previous one.
     """
 
     path: str
@@ -72,6 +74,8 @@ class GridLayer:
     color: tuple[float, float, float] | None = None
     episode: int | None = None
     class_id: int | None = None
+    scale: str = "linear"
+    disc: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -155,7 +159,12 @@ def layer_colors(layer: GridLayer) -> np.ndarray:
 
     lo = np.nanmin(values) if layer.vmin is None else layer.vmin
     hi = np.nanmax(values) if layer.vmax is None else layer.vmax
-    scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
+    if layer.scale == "log":
+        scaled = np.clip(np.log1p(np.maximum(values - lo, 0)) / np.log1p(hi - lo if hi > lo else 1.0), 0, 1)
+    elif layer.scale == "linear":
+        scaled = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
+    else:
+        raise ValueError(f"scale = {layer.scale!r} is not allowed: expected 'linear' or 'log'")
     return rgb8(colormaps[layer.colormap](scaled)[:, :3])
 
 
@@ -163,7 +172,7 @@ def log_layer(rec: rr.RecordingStream, layer: GridLayer, style: bool = True) -> 
     """A grid layer, as discs (one per cell); hover a disc to read its value and class."""
     entity = f"world/{layer.path}"
     if style:
-        rec.log(entity, rr.Points2D.from_fields(radii=layer.cell / 2, draw_order=LAYER_DRAW_ORDER,
+        rec.log(entity, rr.Points2D.from_fields(radii=layer.disc * layer.cell, draw_order=LAYER_DRAW_ORDER,
                                                 show_labels=False, class_ids=layer.class_id), static=True)
     centers = np.asarray(layer.centers, dtype=float).reshape(-1, 2)
     n = [len(centers)]

@@ -13,7 +13,7 @@ run's ``eval_every`` (the default 25 is, of 5):
 * ``world/exploration/<agent>``: the exploration phase's path from the cell it
   returned to, its own segment, shown until the next recorded phase;
 * ``world/archive/<agent>``: every cell of the agent's archive, coloured (viridis)
-  by the training episode in which it was found, on one scale from 0 to the
+  by the training episode in which it was found, on one log scale from 0 to the
   run's last episode (dark: early, bright: late);
 * ``world/frontier/<agent>``: the archive's cells found since the previous picture,
   in one colour (cyan);
@@ -26,7 +26,8 @@ run's ``eval_every`` (the default 25 is, of 5):
   window, exactly the cells that ``detachment_<agent>`` of ``metrics.csv`` counts
   (:meth:`igx_lite.detachment.Coverage.detached_cells`), at every picture;
 * ``metrics/<agent>/<key>``: per agent, at every evaluation, ``detachment``,
-  ``cells_ever``, ``cells_recent`` and (I-Go-Explore) ``archive_size``;
+  ``cells_ever``, ``cells_recent`` and (I-Go-Explore) ``archive_size``, named in words
+  (:data:`METRIC_WORDS`);
 * ``legend``: what every colour means.
 
 Everything sits on the ``episode`` timeline (the default one) and on ``global_step``
@@ -67,6 +68,31 @@ METRICS = {  # key of metrics.csv (without the agent) -> colour of its line
     "archive_size": (0.13, 0.57, 0.55),
 }
 """The time series recorded per agent at every evaluation, one colour per meaning."""
+METRIC_WORDS = {
+    "detachment": "detachment (share of cells ever, not visited lately)",
+    "cells_ever": "cells ever visited",
+    "cells_recent": "cells visited lately",
+    "archive_size": "cells in the archive",
+}
+"""How each metric's line is named in the recording (its legend and hover): in words, not its key."""
+CURVES = {  # a plot per agent: its title's first word -> (the metrics it draws, what its y axis counts)
+    "detachment": (("detachment",), "share"),
+    "cells": (("cells_ever", "cells_recent"), "cells"),
+    "archive size": (("archive_size",), "cells"),
+}
+"""The curves tab's plots per agent: detachment alone, the two counts it is made of together, and the archive's
+size alone (it grows to some thousands and would flatten the two counts). Every x axis counts episodes played."""
+ARCHIVE_SCALE = "log"
+"""The archive's cells are coloured on a log scale of the episode they were found in (0 dark, 10 blue, the last
+bright; :class:`~igx_lite.viz.recording_layers.GridLayer`'s ``scale``): most cells are found early, and on a linear
+scale the last picture was a wall of one dark colour."""
+CELL_DISC = 0.4
+"""A cell's disc has a radius of this share of the cell's side: gaps between the discs (0.5 closes them), where
+the arena's border shows through."""
+OPENS = "following"
+"""How the time panel opens (rerun's play state): following, on the last picture, i.e. playing; Space pauses it."""
+SPACE_DOES = {"following": "pauses", "playing": "pauses", "paused": "plays"}
+"""What the Space key does first in each play state the viewer opens in (Space toggles play and pause)."""
 CURIOSITY_COLOR = (0.55, 0.25, 0.75)
 """The curiosity series: each recorded episode's mean intrinsic reward per step, per agent."""
 
@@ -138,7 +164,7 @@ class TrainingRecorder:
             self.detached[done].append(cells)
             last = np.array([coverage.last_seen[i].get(c, -1) for c in sorted(cells)], dtype=float)
             self.layers.append(GridLayer(f"policy_cells/{name}/detached", step, _centers(cells, size), last, size,
-                                         color=DETACHED_COLOR, episode=done, class_id=DETACHED_CELL))
+                                         color=DETACHED_COLOR, episode=done, class_id=DETACHED_CELL, disc=CELL_DISC))
 
     def _picture(self, trainer, episode: int, step: int) -> None:
         """The archive, the policy's cells and the detached cells after ``episode`` episodes, at ``step``."""
@@ -150,7 +176,8 @@ class TrainingRecorder:
             cells = sorted(seen)
             age = (episode - 1) - np.array([seen[c] for c in cells], dtype=float)  # 0: the episode just played
             self.layers.append(GridLayer(f"policy_cells/{name}", step, _centers(cells, size), age, size, vmin=0.0,
-                                         vmax=last, colormap=POLICY_COLORMAP, episode=episode, class_id=POLICY_CELL))
+                                         vmax=last, colormap=POLICY_COLORMAP, episode=episode, class_id=POLICY_CELL,
+                                         disc=CELL_DISC))
         if trainer.explorer is None:
             return
         known = []
@@ -159,11 +186,11 @@ class TrainingRecorder:
             known.append(set(cells))
             found = np.array([archive.entries[c].found for c in cells], dtype=float)
             self.layers.append(GridLayer(f"archive/{name}", step, _centers(cells, size), found, size, vmin=0.0,
-                                         vmax=last, colormap=ARCHIVE_COLORMAP, episode=episode,
-                                         class_id=ARCHIVE_CELL))
+                                         vmax=last, colormap=ARCHIVE_COLORMAP, episode=episode, scale=ARCHIVE_SCALE,
+                                         class_id=ARCHIVE_CELL, disc=CELL_DISC))
             new = [c for c in cells if self._known is None or c not in self._known[i]]
             self.layers.append(GridLayer(f"frontier/{name}", step, _centers(new, size), np.ones(len(new)), size,
-                                         color=FRONTIER_COLOR, episode=episode, class_id=FRONTIER_CELL))
+                                         color=FRONTIER_COLOR, episode=episode, class_id=FRONTIER_CELL, disc=CELL_DISC))
         self._known = known
 
     def _metrics(self, trainer) -> list[SeriesLayer]:
@@ -176,13 +203,14 @@ class TrainingRecorder:
             for key, color in METRICS.items():
                 if rows and f"{key}_{name}" in rows[0]:
                     values = np.array([row[f"{key}_{name}"] for row in rows], dtype=float)
-                    series.append(SeriesLayer(f"metrics/{name}/{key}", steps, values, f"{role} {key}", color, episodes))
+                    series.append(SeriesLayer(f"metrics/{name}/{key}", steps, values, f"{role}: {METRIC_WORDS[key]}",
+                                              color, episodes))
         if self.curiosity:  # one point per recorded episode, at the step where it ended
             ends = np.array([start + len(t.actions) for start, t in zip(self.starts, self.traces)], dtype=np.int64)
             means = np.array(self.curiosity)  # (recorded episodes, A)
             for i, (name, role) in enumerate(zip(trainer.game.agent_names, role_names(trainer.game.scene()))):
                 series.append(SeriesLayer(f"metrics/{name}/curiosity", ends, means[:, i],
-                                          f"{role} curiosity (mean intrinsic reward per step)", CURIOSITY_COLOR,
+                                          f"{role}: curiosity (mean intrinsic reward per step)", CURIOSITY_COLOR,
                                           np.array(self.episodes, dtype=np.int64)))
         return series
 
@@ -202,15 +230,22 @@ class TrainingRecorder:
                               default_blueprint=layout)
 
 
+def space_words(opens: str = OPENS) -> str:
+    """The legend's sentence on the time bar and the Space key, for a viewer that opens in the play state ``opens``."""
+    if SPACE_DOES[opens] == "pauses":
+        return ("The viewer opens on the last picture, playing: Space pauses it (and plays it again); paused, click "
+                "the time bar below to go back to an earlier picture.")
+    return "The viewer opens on the first picture, paused: Space plays it (and pauses it again)."
+
+
 def legend_text(episodes: int, has_archive: bool, every: int = 25) -> str:
     """The legend beside the views: what each colour means, its fixed scale, and when the pictures are."""
     lines = ["## Legend", "",
              f"Pictures after every {every} episodes (the episode timeline counts the episodes played); all "
-             f"three rows show the same moment. Scales are fixed over the whole run. +y is up. The viewer opens on "
-             f"the last picture: click the time bar below to go back, then Space plays.", ""]
+             f"three rows show the same moment. Scales are fixed over the whole run. +y is up. {space_words()}", ""]
     if has_archive:
-        lines += [f"- **Archive** ({ARCHIVE_COLORMAP}): episode the cell was found, 0 (dark) to {episodes} (bright); "
-                  "the arena's part here, every cell in the *whole archive* tab.",
+        lines += [f"- **Archive** ({ARCHIVE_COLORMAP}, log scale): episode the cell was found, 0 (dark), 10 (blue), "
+                  f"{episodes} (bright); the arena's part here, every cell in the *whole archive* tab.",
                   "- **Frontier** (cyan): cells new in the archive since the previous picture.",
                   "- **Exploration**: the phase after the recorded episode, in the agent's colour."]
     lines += [f"- **Policy cells** (magma, reversed): episodes since the policy last went there, "
@@ -270,12 +305,12 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
 
     curves = []
     for name, role in agents:
-        counts = [f"+ /metrics/{name}/{key}" for key in METRICS if key != "detachment"]
-        plots = [rrb.TimeSeriesView(name=f"detachment · {role}", origin="metrics",
-                                    contents=[f"+ /metrics/{name}/detachment"], plot_legend=corner),
-                 rrb.TimeSeriesView(name=f"cells · {role}", origin="metrics", contents=counts, plot_legend=corner)]
+        # The axes have no titles in rerun: the view's title names them (y, then x: episodes played).
+        plots = [rrb.TimeSeriesView(name=f"{what} · {role} · {unit} by episode", origin="metrics",
+                                    contents=[f"+ /metrics/{name}/{key}" for key in keys], plot_legend=corner)
+                 for what, (keys, unit) in CURVES.items() if has_archive or "archive_size" not in keys]
         if has_curiosity:
-            plots.append(rrb.TimeSeriesView(name=f"curiosity · {role}", origin="metrics",
+            plots.append(rrb.TimeSeriesView(name=f"curiosity · {role} · reward per step by episode", origin="metrics",
                                             contents=[f"+ /metrics/{name}/curiosity"], plot_legend=corner))
         curves.append(rrb.Vertical(*plots))
     tabs = [pictures, rrb.Horizontal(*curves, name="curves")]
@@ -291,5 +326,5 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
         # picture, where detachment has built up; a file adds nothing once loaded, so it stands still there
         # (paused, it would open on the first picture, where nothing is detached yet; rerun's blueprint cannot
         # place the time cursor anywhere between: `open_at` is for the inline viewer).
-        rrb.TimePanel(timeline="episode", play_state="following", state="collapsed"),
+        rrb.TimePanel(timeline="episode", play_state=OPENS, state="collapsed"),
     )
