@@ -1,5 +1,6 @@
 """Recording a training run: episodes, exploration segments, archive, frontier, the policy's cells and detachment."""
 
+import dataclasses
 from collections import defaultdict
 
 import numpy as np
@@ -147,8 +148,10 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     parts = blueprint_views(path)
     names = [p["ViewBlueprint:display_name"][0][0] for p in parts.values() if "ViewBlueprint:display_name" in p]
     for role in ("predator 0", "predator 1", "predator 2", "prey"):
-        for view in ("archive", "policy cells", "detached", "detachment", "cells", "whole archive"):
+        for view in ("archive", "policy cells", "detached", "whole archive"):
             assert names.count(f"{view} · {role}") == 1, (role, view)  # what the view shows first, then whose
+        for view in ("detachment · {} · share", "cells · {} · cells", "archive size · {} · cells"):
+            assert names.count(view.format(role) + " by episode") == 1, (role, view)  # then its axes, in words
     assert "Legend" in names
     assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == [["episode"]]
     collapsed, following = rrb.components.PanelState.Collapsed.value, rrb.components.PlayState.Following.value
@@ -162,6 +165,77 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     unlabelled = [entity for entity, p in parts.items() if "/overrides/world/agents/" in entity
                   and p.get("Points2D:show_labels") == [[False]]]
     assert len(unlabelled) == 16 * 4, len(unlabelled)
+
+
+def test_the_curves_plot_detachment_its_two_counts_and_the_archive_size_apart_named_in_words(igx_run):
+    """The archive grows to thousands of cells: on the axis of cells_ever and cells_recent, the two numbers
+    detachment is made of, it flattened them. Each line is named in words, and each title names its axes."""
+    trainer, _, path, _ = igx_run
+    parts = blueprint_views(path)
+    views = {e.rsplit("/", 1)[-1]: p["ViewBlueprint:display_name"][0][0] for e, p in parts.items()
+             if e.startswith("/view/") and "ViewBlueprint:display_name" in p}
+    queries = {views[e.split("/")[2]]: p["ViewContents:query"][0] for e, p in parts.items() if "ViewContents:query" in p}
+    name = trainer.game.agent_names[0]
+    assert queries["cells · predator 0 · cells by episode"] == [f"+ /metrics/{name}/cells_ever",
+                                                                f"+ /metrics/{name}/cells_recent"]
+    assert queries["archive size · predator 0 · cells by episode"] == [f"+ /metrics/{name}/archive_size"]
+    assert queries["detachment · predator 0 · share by episode"] == [f"+ /metrics/{name}/detachment"]
+    # The counts' axis reaches beyond the arena's cells, so that cells_ever, which can reach them all, is not drawn
+    # on the plot's edge; a plot of one line has no legend box (its title names it), the counts' sits below them.
+    from igx_lite.viz.training_recording import arena_cells
+
+    ranges = {views[e.split("/")[2]]: p["ScalarAxis:range"][0][0] for e, p in parts.items() if "ScalarAxis:range" in p}
+    assert ranges["cells · predator 0 · cells by episode"][1] > arena_cells(trainer.config.goexplore.cell_size) == 100
+    legends = {views[e.split("/")[2]]: p for e, p in parts.items() if e.endswith("/PlotLegend")}
+    assert legends["detachment · prey · share by episode"]["PlotLegend:visible"] == [[False]]
+    assert legends["cells · prey · cells by episode"].get("PlotLegend:visible") in (None, [[True]])
+    _, static = read_static(path)
+    legends = {e: p["SeriesLines:names"][0][0] for e, p in static.items() if e.startswith("/metrics/")}
+    assert legends[f"/metrics/{name}/cells_recent"] == "predator 0: cells visited lately"
+    assert all("_" not in words for words in legends.values()), legends
+
+
+def read_static(path):
+    static = {}
+    for chunk in RrdReader(path).stream():
+        if chunk.is_static:
+            batch = chunk.to_record_batch()
+            static[chunk.entity_path] = {n: batch.column(n).to_pylist() for n in batch.schema.names}
+    return None, static
+
+
+def test_the_legend_says_what_the_space_key_does_in_the_state_the_viewer_opens_in(igx_run):
+    """Space toggles play and pause. The recording opens following (playing, on the last picture), so the legend
+    must say that Space pauses it; it said "click the time bar ... then Space plays"."""
+    from igx_lite.viz.training_recording import SPACE_DOES
+
+    _, _, path, _ = igx_run
+    parts = blueprint_views(path)
+    states = {v.value: k.lower() for k, v in rrb.components.PlayState.__members__.items()}
+    opens = states[parts["/time_panel"]["TimePanelBlueprint:play_state"][0][0]]
+    legend = read_static(path)[1]["/legend"]["TextDocument:text"][0][0]
+    assert opens == "following" and SPACE_DOES[opens] == "pauses"
+    assert "Space pauses it" in legend and "then Space plays" not in legend
+
+
+def test_archive_cells_are_discs_with_gaps_on_a_log_scale_under_the_arenas_border(igx_run):
+    """At the last picture the archive was a wall of touching dark discs, the arena's border under it: the discs
+    now leave gaps, the border is drawn above them, and the colours spread on a log scale of the episode found."""
+    from igx_lite.viz.recording_layers import LAYER_DRAW_ORDER, layer_colors
+
+    trainer, recorder, path, _ = igx_run
+    _, static = read_static(path)
+    name = trainer.game.agent_names[0]
+    cell = trainer.config.goexplore.cell_size
+    assert static[f"/world/archive/{name}"]["Points2D:radii"][0][0] < 0.45 * cell
+    assert static[f"/world/archive/{name}"]["Points2D:draw_order"][0][0] == LAYER_DRAW_ORDER < 20.0  # lines: 20
+    last = [layer for layer in recorder.layers if layer.path == f"archive/{name}"][-1]
+    assert last.scale == "log"
+    # In a run of 500 episodes, a cell found in episode 10 is far from one found in episode 0 (linear: 2% of the map).
+    early = dataclasses.replace(last, values=np.array([0.0, 10.0]), vmax=500.0)
+    shades = layer_colors(early).astype(float)  # (2, 3) in 0..255
+    assert np.abs(shades[1] - shades[0]).sum() > 150
+    assert np.abs(layer_colors(dataclasses.replace(early, scale="linear")).astype(float)[1] - shades[0]).sum() < 30
 
 
 def test_an_icm_training_recording_has_no_archive_but_the_policy_cells_and_detachment(tmp_path):
@@ -199,7 +273,7 @@ def test_a_curious_runs_recording_carries_its_curiosity_per_step_and_per_episode
         assert [v[0] for v in series["Scalars:scalars"]] == pytest.approx([m[i] for m in recorder.curiosity])
     names = [p["ViewBlueprint:display_name"][0][0] for p in blueprint_views(path).values()
              if "ViewBlueprint:display_name" in p]
-    assert names.count("curiosity · prey") == 1
+    assert names.count("curiosity · prey · reward by episode") == 1
 
 
 def test_every_column_of_a_picture_is_drawn_at_the_same_episodes_the_last_included(igx_run):

@@ -262,16 +262,24 @@ def jupyterlab(folder: Path):
         server.wait(timeout=20)
 
 
+def fits(browser) -> tuple[float, float]:
+    """The height of the notebook's first cell and of the notebook's visible area, in pixels."""
+    js = ("(() => { const h = s => document.querySelector(s).getBoundingClientRect().height;"
+          " return [h('.jp-Cell'), h('.jp-NotebookPanel-notebook')]; })()")
+    return tuple(browser.call("Runtime.evaluate", returnByValue=True, expression=js)["result"]["value"])
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
-    """A notebook in JupyterLab, in headless Chromium, runs ``show_inline`` on the training recording, then moves
-    its time cursor to episode 250 from a second cell; the widget must show the recording's own layout at that
-    moment (the pictures tab, detached cells included), read from the screenshot's pixels."""
+    """A notebook in JupyterLab, in headless Chromium at 1500 x 900, runs ``show_inline`` on the training recording
+    at the widget's default height: the cell fits in the notebook's area (at 720 px it was 849 px tall, the area
+    779). Then it moves its time cursor to episode 250 from a second cell; the widget must show the recording's
+    own layout at that moment (the pictures tab, detached cells included), read from the screenshot's pixels."""
     import nbformat
 
     assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
     cells = ["from igx_lite.viz.viewer import show_inline\n"
-             f"viewer = show_inline({str(RECORDING)!r}, height=560)  # fits below the cell",
+             f"viewer = show_inline({str(RECORDING)!r})  # at its default height",
              "viewer.set_time_ctrl('episode', sequence=250, play=False)"]
     kernel = {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}
     notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells], metadata={"kernelspec": kernel})
@@ -288,6 +296,7 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
     with jupyterlab(tmp_path) as (base, token):
         browser = Browser(tmp_path / "profile")
         try:
+            browser.call("Emulation.setDeviceMetricsOverride", width=1500, height=900, deviceScaleFactor=1, mobile=False)
             browser.call("Page.navigate", url=f"{base}/lab/tree/viewer.ipynb?token={token}")
             deadline = time.monotonic() + 120
             while True:  # until the notebook's kernel is up
@@ -306,6 +315,9 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
                 wait_for(browser, tmp_path, shown, lambda counts, image: enough(counts),
                          lambda counts, image: f"({stage}) the inline viewer shows {counts} pixels, expected at least "
                                                f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
+                if stage == "layout":  # the whole cell, its code, output and widget, fits in the notebook's area
+                    cell, notebook = fits(browser)
+                    assert cell <= notebook, f"the viewer's cell is {cell:.0f} px tall; the notebook shows {notebook:.0f}"
                 run_cell(1)  # the time cursor to episode 250, once the recording is in
         finally:
             browser.close()

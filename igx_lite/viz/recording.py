@@ -74,7 +74,7 @@ VIEW_MARGIN = 1.05
 """The bounds reach this factor beyond the furthest agent."""
 PLOT_MARGIN = 0.12
 """A plot's y range reaches this share of its values' span beyond them (points at +10 not cut at the edge)."""
-TIME_MARGIN = 0.05
+TIME_MARGIN = 0.08
 """A plot's x range reaches this share of the recording's frames beyond them (the last tick's label not cut)."""
 LANDMARK_DRAW_ORDER, AGENT_DRAW_ORDER = 25.0, 40.0
 """Landmarks are drawn above the lines (rerun's default for lines: 20) and agents above landmarks: a predator on a

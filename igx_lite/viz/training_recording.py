@@ -80,6 +80,9 @@ CURVES = {  # a plot per agent: its title's first word -> (the metrics it draws,
     "cells": (("cells_ever", "cells_recent"), "cells"),
     "archive size": (("archive_size",), "cells"),
 }
+CELLS_LEGEND = "RightBottom"
+"""Where the cells plot's legend sits: below its lines, which run near the top (a plot of one line has none: its
+title names it)."""
 """The curves tab's plots per agent: detachment alone, the two counts it is made of together, and the archive's
 size alone (it grows to some thousands and would flatten the two counts). Every x axis counts episodes played."""
 ARCHIVE_SCALE = "log"
@@ -222,12 +225,21 @@ class TrainingRecorder:
         archive = [layer.centers for layer in self.layers if layer.path.startswith("archive/") and len(layer.centers)]
         half = VIEW_BOUNDS_HALF if not archive else max(VIEW_BOUNDS_HALF, VIEW_MARGIN * np.abs(np.concatenate(archive)).max())
         layout = training_blueprint(scene, trainer.explorer is not None, trainer.config.episodes, half,
-                                    has_curiosity=bool(self.curiosity))
+                                    has_curiosity=bool(self.curiosity), arena_cells=arena_cells(trainer.config.goexplore.cell_size))
         legend = TextLayer("legend", legend_text(trainer.config.episodes, trainer.explorer is not None, self.every))
         return write_episodes(path, scene, self.traces, global_steps=self.starts, episodes=self.episodes,
                               layers=self.layers + paths + self._metrics(trainer) + [legend],
                               recording_id=f"training/{trainer.config.method}/{trainer.config.seed}",
                               default_blueprint=layout)
+
+
+def arena_cells(cell_size: float) -> int:
+    """How many grid cells of side ``cell_size`` the arena holds: the most that cells_ever can count (the coverage
+    counts cells inside the arena only, :mod:`igx_lite.detachment`)."""
+    from igx_lite.goexplore import ARENA, cells_of
+
+    xs = np.linspace(-ARENA, ARENA, 100_001)[1:-1, None]  # (n, 1): across the arena, its border left out
+    return len(np.unique(cells_of(xs, cell_size))) ** 2
 
 
 def space_words(opens: str = OPENS) -> str:
@@ -270,13 +282,15 @@ def open_at(episodes: int, every: int = 25) -> int:
 
 
 def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_half: float,
-                       has_curiosity: bool = False) -> rrb.Blueprint:
+                       has_curiosity: bool = False, active_tab: int = 0, arena_cells: int | None = None) -> rrb.Blueprint:
     """Made for a first look, in three tabs. **Pictures**: a column per agent and a row per idea (the
     archive, the policy's cells, the detached cells), every view at the arena's scale, titles that begin
     with what the row shows ("detached · predator 0"), and the legend beside them. **Curves**: per agent its
     detachment, its cell counts and (with curiosity) its curiosity, as tall plots with their legends in a
     corner. **Whole archive** (I-Go-Explore): each archive zoomed out to all its cells. The side panels start
-    collapsed, and the timeline on ``episode``, following: the viewer opens on the last picture."""
+    collapsed, and the timeline on ``episode``, following: the viewer opens on the last picture. ``active_tab``: the
+    tab it opens on (0: the pictures); ``arena_cells``: how many cells the arena holds, the most either count reaches
+    (its plot's y axis reaches a little beyond)."""
     arena = rrb.VisualBounds2D(x_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], y_range=[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF])
     wide = rrb.VisualBounds2D(x_range=[-archive_half, archive_half], y_range=[-archive_half, archive_half])
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
@@ -285,7 +299,10 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     # own style asks for its label (igx_lite.viz.recording.log_scene), and an entity's own value wins over a default.
     agents = list(zip(scene.names[: scene.n_agents], role_names(scene)))
     unlabelled = {f"world/agents/{name}": [rr.Points2D.from_fields(show_labels=False)] for name, _ in agents}
-    corner = rrb.PlotLegend(corner="LeftTop")
+    no_legend, counts_legend = rrb.PlotLegend(visible=False), rrb.PlotLegend(corner=CELLS_LEGEND)
+    # The arena's cells bound both counts: the y axis reaches a little beyond, so that cells_ever, which reaches
+    # them all, is not drawn on the plot's edge.
+    counts_axis = None if arena_cells is None else rrb.ScalarAxis(range=(0.0, 1.1 * arena_cells))
 
     def view(title: str, contents, bounds=arena) -> rrb.Spatial2DView:
         return rrb.Spatial2DView(name=title, origin="world", contents=[*scenery, *contents], visual_bounds=bounds,
@@ -307,11 +324,13 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     for name, role in agents:
         # The axes have no titles in rerun: the view's title names them (y, then x: episodes played).
         plots = [rrb.TimeSeriesView(name=f"{what} · {role} · {unit} by episode", origin="metrics",
-                                    contents=[f"+ /metrics/{name}/{key}" for key in keys], plot_legend=corner)
+                                    contents=[f"+ /metrics/{name}/{key}" for key in keys],
+                                    plot_legend=counts_legend if len(keys) > 1 else no_legend,
+                                    axis_y=counts_axis if what == "cells" else None)
                  for what, (keys, unit) in CURVES.items() if has_archive or "archive_size" not in keys]
-        if has_curiosity:
-            plots.append(rrb.TimeSeriesView(name=f"curiosity · {role} · reward per step by episode", origin="metrics",
-                                            contents=[f"+ /metrics/{name}/curiosity"], plot_legend=corner))
+        if has_curiosity:  # the mean intrinsic reward per step (the line's name says so)
+            plots.append(rrb.TimeSeriesView(name=f"curiosity · {role} · reward by episode", origin="metrics",
+                                            contents=[f"+ /metrics/{name}/curiosity"], plot_legend=no_legend))
         curves.append(rrb.Vertical(*plots))
     tabs = [pictures, rrb.Horizontal(*curves, name="curves")]
     if has_archive:
@@ -319,7 +338,7 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
                                                                         f"+ /world/exploration/{name}"], wide)
                                      for name, role in agents], name="whole archive"))
     return rrb.Blueprint(
-        rrb.Tabs(*tabs, active_tab=0),
+        rrb.Tabs(*tabs, active_tab=active_tab),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         # Collapsed to its play bar, so that the views keep the height. Following: the viewer opens on the last

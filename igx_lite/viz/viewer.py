@@ -89,7 +89,13 @@ def widget_assets(environ=None) -> tuple[str, str]:
     return "serve-local", "served from this kernel on localhost, for a browser on this machine"
 
 
-def show_inline(path: str | Path, width: int | str = "auto", height: int = 720, when: tuple[str, int] | None = None):
+INLINE_HEIGHT = 600
+"""The inline viewer's default height in pixels: in JupyterLab in a 1500 x 900 window the notebook shows 779 px,
+and the cell (its code, four lines of output, the widget) then fits in it whole (720 made it 849 px tall)."""
+
+
+def show_inline(path: str | Path, width: int | str = "auto", height: int = INLINE_HEIGHT,
+                when: tuple[str, int] | None = None):
     """Display the viewer widget in a notebook cell, showing the recording in ``path`` with its stored layout;
     ``when`` = (timeline, time) puts the time cursor there, paused (e.g. ``("episode", 250)``). Returns the widget.
 
