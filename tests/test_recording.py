@@ -488,3 +488,21 @@ def test_the_notes_say_which_episode_shows_and_what_the_rings_are(episodes, reco
     assert [t.splitlines()[0] for t in texts] == [f"### Episode {k + 1} of {len(traces)} · reset seed {t.seed}"
                                                   for k, t in enumerate(traces)]
     assert all("**Rings**" in t and "radius 0.5" in t for t in texts)
+
+
+def test_every_committed_episode_recording_holds_the_same_ten_test_episodes():
+    """Every episode recording under data/ (each regime's, its full-view twin, experiment 4's) shows
+    RECORDED_EPISODES test episodes; the per-step regime's held 2 and every full-view recording 1."""
+    from igx_lite.experiments.sweeps import RECORDED_EPISODES
+    from igx_lite.lab.files import repository_root
+
+    counts = {}
+    for path in sorted((repository_root() / "data").glob("*/recordings/*.rrd")):
+        if path.name.startswith("training_"):
+            continue  # a training run's pictures, not test episodes
+        episodes = set()
+        for chunk in RrdReader(path).stream():
+            if not chunk.is_static and chunk.entity_path.endswith("/world/agents/adversary_0"):
+                episodes |= set(chunk.to_record_batch().column("episode").to_pylist())
+        counts[str(path.relative_to(repository_root()))] = len(episodes)
+    assert len(counts) == 29 and set(counts.values()) == {RECORDED_EPISODES}, counts

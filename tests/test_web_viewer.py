@@ -189,12 +189,25 @@ def longest_run(image: np.ndarray, color) -> int:
     return best
 
 
+ON_TOP = 0.8
+"""At step 0 of :data:`EPISODES` predator 2 stands on a landmark: drawn above it, it shows at least this share of
+predator 0's pixels of its own colour in the arena's half of the screen (measured: 1.14; drawn under the landmark,
+as before, 0.68: only its label showed)."""
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
-def test_an_episode_recordings_arena_fills_its_view_in_the_web_viewer(tmp_path):
-    watch(EPISODES, tmp_path, lambda image: longest_run(image, ARENA_GREY),
-          lambda run, image: run >= ARENA_SHARE * image.shape[1],
-          lambda run, image: f"the arena's border spans {run} of {image.shape[1]} pixels, expected at least "
-                             f"{ARENA_SHARE:.0%}")
+def test_an_episode_recordings_arena_fills_its_view_with_every_agent_above_the_landmarks_in_the_web_viewer(tmp_path):
+    from igx_lite.viz.palette import PREDATOR_COLORS
+
+    def measure(image):
+        arena = image[:, : image.shape[1] * 2 // 5]  # the arena's view: 2/5 of the width
+        shown = pixels_of(arena, [PREDATOR_COLORS[2]]) / max(pixels_of(arena, [PREDATOR_COLORS[0]]), 1)
+        return longest_run(image, ARENA_GREY), round(shown, 2)
+
+    watch(EPISODES, tmp_path, measure,
+          lambda m, image: m[0] >= ARENA_SHARE * image.shape[1] and m[1] >= ON_TOP,
+          lambda m, image: f"the arena's border spans {m[0]} of {image.shape[1]} pixels, expected at least "
+                           f"{ARENA_SHARE:.0%}; predator 2 shows {m[1]} of predator 0's pixels, expected {ON_TOP}")
 
 
 def long_runs(image: np.ndarray, color, length: int) -> int:
