@@ -12,7 +12,7 @@ from igx_lite.env import CATCH_REWARD, GameConfig, TagGame
 from igx_lite.rollout import play_episode, random_policy
 from igx_lite.viz.comparison import arm_root, write_comparison
 from igx_lite.viz.palette import FALLBACK_COLORS, label_colors, method_color
-from igx_lite.viz.recording import VIEW_BOUNDS_HALF, view_half
+from igx_lite.viz.episode_layout import VIEW_BOUNDS_HALF, view_half
 from test_recording import blueprint_views, one_each, read, rgba, unlabelled_agents, view_bounds
 
 STEPS = 10

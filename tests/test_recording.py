@@ -252,7 +252,7 @@ def view_bounds(views: dict) -> dict:
 
 
 def test_the_arena_fills_its_view_and_a_zoomed_out_view_holds_every_agent_of_every_frame(episodes, tmp_path):
-    from igx_lite.viz.recording import VIEW_BOUNDS_HALF
+    from igx_lite.viz.episode_layout import VIEW_BOUNDS_HALF
 
     scene, traces = episodes
     far = dataclasses.replace(traces[0], positions=traces[0].positions.copy())

@@ -33,8 +33,8 @@ import rerun.blueprint as rrb
 from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz.palette import label_colors
-from igx_lite.viz.recording import (VIEW_BOUNDS_HALF, episode_times, log_episode, log_scene, role_names,
-                                    series_keys_of, unlabelled, view_half, write_recording)
+from igx_lite.viz.episode_layout import VIEW_BOUNDS_HALF, unlabelled, view_half
+from igx_lite.viz.recording import episode_times, log_episode, log_scene, role_names, series_keys_of, write_recording
 from igx_lite.viz.recording_checks import check_traces
 from igx_lite.viz.recording_layers import rgb8
 

@@ -18,6 +18,8 @@ import numpy as np
 
 PREDATOR_COLORS = ((0.85, 0.15, 0.15), (0.8, 0.2, 0.7), (0.5, 0.3, 0.9))
 """One colour per predator (repeated beyond three): red, magenta, violet."""
+PREDATOR_COLOR_NAMES = ("red", "magenta", "violet")
+"""The words for :data:`PREDATOR_COLORS`, in the notes and titles."""
 PREY_COLORS = ((0.2, 0.7, 0.25), (0.1, 0.5, 0.5))
 """One colour per prey (repeated beyond two): green, teal."""
 

@@ -2,12 +2,13 @@
 
 :func:`write_episodes` turns :class:`~igx_lite.rollout.EpisodeTrace` objects into
 one ``.rrd`` file, with no display and no network, and stores a default layout
-(:func:`blueprint`) in it. Open the file with the ``rerun`` command of the venv::
+(:func:`~igx_lite.viz.episode_layout.blueprint`) in it. Open the file with the ``rerun`` command of the venv::
 
     .venv/bin/rerun path/to/file.rrd                # the native viewer
     .venv/bin/rerun --serve-web --bind 127.0.0.1 path/to/file.rrd    # the same viewer, in a browser on localhost
 
-What you see: on the left the arena, on the right the rewards.
+What you see (:mod:`igx_lite.viz.episode_layout`): on the left the arena; on the right a zoomed-out view,
+the notes on the episode showing, and the rewards.
 
 * ``world/arena``: the square [-1, 1]^2; a prey outside it is punished.
 * ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
@@ -24,6 +25,8 @@ What you see: on the left the arena, on the right the rewards.
   key has its own plot, so that intrinsic rewards (about 0.001) are not flattened
   by the +10 of a catch.
 * ``episode/return/<name>``: each agent's episode return, one point per episode.
+* ``about``: the notes, one document per episode at its frame 0 (:func:`about_text`): which episode of how
+  many shows, how it went, and what the discs, rings, lines and square are.
 
 The annotation context at the root names the classes (predator, prey, landmark,
 and the cells of :mod:`igx_lite.viz.recording_layers`): hover an entity to read its
@@ -53,7 +56,8 @@ from igx_lite.checkpoint import atomic_write_bytes
 from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz import palette
-from igx_lite.viz.palette import PREDATOR_COLORS, PREY_COLORS
+from igx_lite.viz.episode_layout import blueprint, view_half
+from igx_lite.viz.palette import PREDATOR_COLOR_NAMES, PREDATOR_COLORS, PREY_COLORS
 from igx_lite.viz.recording_checks import check_traces, episode_numbers, episode_starts, verify_recording, write_error
 from igx_lite.viz.recording_layers import (CELL_CLASSES, LANDMARK, PREDATOR, PREY, GridLayer, PathLayer, SeriesLayer,
                                            TextLayer, log_layers, rgb8 as _rgb8, view_xy)
@@ -68,20 +72,9 @@ VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.01
 """Half-widths of the lines, in arena units."""
 ARENA_HALF = 1.0
 """The arena is [-ARENA_HALF, ARENA_HALF]^2, where the prey's boundary penalty grows fast."""
-VIEW_BOUNDS_HALF = 1.5
-"""The 2D view opens on at least [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2, wider if an agent goes further."""
-VIEW_MARGIN = 1.05
-"""The bounds reach this factor beyond the furthest agent."""
-PLOT_MARGIN = 0.12
-"""A plot's y range reaches this share of its values' span beyond them (points at +10 not cut at the edge)."""
-TIME_MARGIN = 0.08
-"""A plot's x range reaches this share of the recording's frames beyond them (the last tick's label not cut)."""
 LANDMARK_DRAW_ORDER, AGENT_DRAW_ORDER = 25.0, 40.0
 """Landmarks are drawn above the lines (rerun's default for lines: 20) and agents above landmarks: a predator on a
 landmark stays in sight."""
-PREDATOR_COLOR_NAMES = ("red", "magenta", "violet")
-"""The words for :data:`~igx_lite.viz.palette.PREDATOR_COLORS`, in the notes and titles."""
-
 Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see episode_times
 
 # A closed polygon of unit radius around the origin: (VIEW_CIRCLE_POINTS + 1, 2),
@@ -101,106 +94,6 @@ def role_names(scene: Scene) -> list[str]:
 def agent_colors(scene: Scene) -> np.ndarray:
     """(n_agents, 3) floats in [0, 1]: one colour per agent (:mod:`igx_lite.viz.palette`)."""
     return palette.agent_colors(scene.n_predators, scene.n_agents)
-
-
-def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
-    """Half-side of a square view around the origin that holds every agent at every frame."""
-    furthest = max(float(np.abs(t.positions[:, :n_agents]).max()) for t in traces)
-    return max(VIEW_BOUNDS_HALF, VIEW_MARGIN * furthest)
-
-
-def unlabelled(scene: Scene, root: str = "") -> dict:
-    """A view's overrides that hide the agents' name labels: in a zoomed-out view the agents are a few pixels
-    apart and their labels a smudge. An override, not a view default: each agent's own style asks for its label
-    (:func:`log_scene`), and an entity's own value wins over a view's default."""
-    return {f"{root}world/agents/{name}": [rr.Points2D.from_fields(show_labels=False)]
-            for name in scene.names[: scene.n_agents]}
-
-
-def shared_predator_rewards(scene: Scene, traces: Sequence[EpisodeTrace]) -> bool:
-    """Whether every predator got the same extrinsic reward at every step (the game shares +10 per catch):
-    then their lines would lie on one another, and one line stands for all."""
-    P = scene.n_predators
-    return P > 1 and all(np.array_equal(t.rewards[:, :P], np.repeat(t.rewards[:, :1], P, axis=1)) for t in traces)
-
-
-def value_range(values: Sequence[np.ndarray]) -> tuple[float, float]:
-    """A plot's y range that holds ``values`` and 0 with a margin of PLOT_MARGIN of the span above and below: a
-    point at +10 sits inside the plot, not on its edge (all zero: -1 to 1)."""
-    flat = np.concatenate([np.ravel(v) for v in values]) if values else np.zeros(1)
-    lo, hi = float(min(0.0, np.nanmin(flat))), float(max(0.0, np.nanmax(flat)))
-    span = hi - lo if hi > lo else 1.0 / PLOT_MARGIN
-    return lo - PLOT_MARGIN * span, hi + PLOT_MARGIN * span
-
-
-def time_range(traces: Sequence[EpisodeTrace]) -> rrb.TimeAxis:
-    """The plots' x axis: every frame of episodes that follow one another, with a margin of TIME_MARGIN of
-    them at each end, so that the first and last ticks' labels are not cut at the plot's edges."""
-    last = sum(t.length + 1 for t in traces) - 1
-    margin = max(1, round(TIME_MARGIN * last))
-    return rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=-margin),
-                                                 end=rrb.TimeRangeBoundary.absolute(seq=last + margin)))
-
-
-def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF,
-              traces: Sequence[EpisodeTrace] = ()) -> rrb.Blueprint:
-    """The default layout, made for a first look at 1500 x 900: on the left the arena filling its view
-    (``[-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2``); on the right, on top, a small zoomed-out view that holds every
-    agent of every frame (``[-half, half]^2``, no name labels) beside the notes (``about``: which episode shows, what
-    the rings and lines are), and under them, two by two, the rewards per role (one line for the predators when
-    they share them), a plot per extra reward (e.g. intrinsic) and the returns, one point per episode. The plots
-    carry no legend box (it covered the first episode): their titles and the notes name the lines by colour; each
-    y range holds its values with a margin (``traces``). Titles put the distinguishing word first; the side
-    panels start collapsed, the time panel to its play bar, the timeline paused at its start."""
-    agents = scene.names[: scene.n_agents]
-    predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
-    arena, every = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], [-half, half]
-    extras = [key for key in series_keys if key != "extrinsic"]
-    P, shared = scene.n_predators, shared_predator_rewards(scene, traces)
-    no_legend = rrb.PlotLegend(visible=False)  # a legend box covers the first episode; the titles name the lines
-
-    x = time_range(traces) if traces else None
-
-    def plot(name: str, contents, values, origin: str = "rewards") -> rrb.TimeSeriesView:
-        y = rrb.ScalarAxis(range=value_range(values)) if traces else None
-        return rrb.TimeSeriesView(name=name, origin=origin, contents=contents, plot_legend=no_legend, axis_y=y,
-                                  axis_x=x)
-
-    colours = ", ".join(PREDATOR_COLOR_NAMES[k % len(PREDATOR_COLOR_NAMES)] for k in range(len(predators)))
-    plots = [
-        # One plot per role: predators share +10 per catch, the prey's rewards are negative, so one axis for
-        # both would flatten both.
-        plot(f"rewards · predators (shared, {len(predators)} alike: one line)" if shared
-             else f"rewards · predators ({colours})",
-             [f"+ /rewards/{name}/extrinsic" for name in (predators[:1] if shared else predators)],
-             [t.rewards[:, :P] for t in traces]),
-        plot("rewards · prey (green)", [f"+ /rewards/{name}/extrinsic" for name in prey], [t.rewards[:, P:] for t in traces]),
-        *[plot(f"{key} rewards · every agent (arena colours)", [f"+ /rewards/{name}/{key}" for name in agents],
-               [t.extras[key] for t in traces if key in t.extras]) for key in extras],
-        plot("returns · one point per episode", [f"+ /episode/return/{name}" for name in
-                                                 (predators[:1] if shared else predators) + prey],
-             [t.returns for t in traces], origin="episode/return"),
-    ]
-    zoomed = rrb.Spatial2DView(name="zoomed out · every frame", origin="world", overrides=unlabelled(scene),
-                               visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every))
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            # The arena about as wide as it is tall, so that it fills its view.
-            rrb.Spatial2DView(name=f"arena · +y up, {len(predators)} predators, {len(prey)} prey", origin="world",
-                              visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)),
-            rrb.Vertical(
-                rrb.Horizontal(zoomed, rrb.TextDocumentView(name="about · this episode", origin="about")),
-                rrb.Grid(*plots, grid_columns=2),
-                row_shares=[1, 2],
-            ),
-            column_shares=[2, 3],
-        ),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        # Collapsed to its play bar: expanded, it took a fifth of the height to list entity names (adversary_0/)
-        # that the screen calls otherwise. Press play (or Space) to watch.
-        rrb.TimePanel(timeline="global_step", play_state="paused", state="collapsed"),
-    )
 
 
 def about_text(scene: Scene, trace: EpisodeTrace, k: int, n: int) -> str:
@@ -237,7 +130,7 @@ def write_episodes(
     default_blueprint: rrb.Blueprint | None = None,
     notes: bool = True,
 ) -> Path:
-    """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
+    """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`~igx_lite.viz.episode_layout.blueprint` stored in it.
 
     Frame ``t`` of trace ``k`` (``t = 0..T``, frame 0 is the reset) sits at
     ``global_step = global_steps[k] + t``, ``episode = episodes[k]``, ``step = t``.
@@ -248,7 +141,7 @@ def write_episodes(
     Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
     grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive) and
     paths (e.g. exploration phases), and series (e.g. training metrics).
-    ``default_blueprint`` replaces :func:`blueprint` as the layout stored in the file. ``notes``: at each
+    ``default_blueprint`` replaces :func:`~igx_lite.viz.episode_layout.blueprint` as the layout stored in the file. ``notes``: at each
     episode's first frame, the notes the layout shows beside the views (``about``, :func:`about_text`).
 
     The file appears under its name only once complete: it is written beside

@@ -43,13 +43,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 import rerun.blueprint as rrb
 import torch
 
 from igx_lite.env import Scene, TagGame
 from igx_lite.rollout import EpisodeTrace, replay
-from igx_lite.viz.recording import VIEW_BOUNDS_HALF, VIEW_MARGIN, role_names, write_episodes
+from igx_lite.viz.episode_layout import VIEW_BOUNDS_HALF, VIEW_MARGIN, unlabelled
+from igx_lite.viz.recording import role_names, write_episodes
 from igx_lite.viz.recording_layers import (ARCHIVE_CELL, DETACHED_CELL, FRONTIER_CELL, POLICY_CELL, GridLayer,
                                            PathLayer, SeriesLayer, TextLayer)
 
@@ -295,10 +295,8 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     wide = rrb.VisualBounds2D(x_range=[-archive_half, archive_half], y_range=[-archive_half, archive_half])
     scenery = ["+ /world/arena", "+ /world/landmarks/**", "+ /world/agents/**"]
     # Small views: the agents' name labels would cover the cells (and, zoomed out to the archive, each other).
-    # The legend names the colours; hovering a disc names it. An override, not a view default: each agent's
-    # own style asks for its label (igx_lite.viz.recording.log_scene), and an entity's own value wins over a default.
+    # The legend names the colours; hovering a disc names it.
     agents = list(zip(scene.names[: scene.n_agents], role_names(scene)))
-    unlabelled = {f"world/agents/{name}": [rr.Points2D.from_fields(show_labels=False)] for name, _ in agents}
     no_legend, counts_legend = rrb.PlotLegend(visible=False), rrb.PlotLegend(corner=CELLS_LEGEND)
     # The arena's cells bound both counts: the y axis reaches a little beyond, so that cells_ever, which reaches
     # them all, is not drawn on the plot's edge.
@@ -306,7 +304,7 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
 
     def view(title: str, contents, bounds=arena) -> rrb.Spatial2DView:
         return rrb.Spatial2DView(name=title, origin="world", contents=[*scenery, *contents], visual_bounds=bounds,
-                                 overrides=unlabelled)
+                                 overrides=unlabelled(scene))
 
     columns = []
     for name, role in agents:
