@@ -141,3 +141,24 @@ def test_the_training_recording_is_written_once_and_checked_against_the_committe
     write_training_recording(out=tmp_path, progress=False, smoke=True)
     record = json.loads(path.with_suffix(".json").read_text())
     assert record["same_as_committed"] is False and "retrained on" in record["run"] and "another CPU" in record["run"]
+
+
+def test_redraw_recordings_draws_every_groups_two_recordings_again_from_its_model(tmp_path):
+    """After a change to how recordings are drawn (no model changed): both recordings of every group with a model,
+    each of the same RECORDED_EPISODES test episodes, entered in sources.json as drawn from that model."""
+    import shutil
+
+    from rerun.chunk import RrdReader
+
+    from igx_lite.experiments.sweeps import RECORDED_EPISODES, redraw_recordings
+    from igx_lite.lab.files import drawn_from, repository_root
+
+    run = tmp_path / "default" / "short_icm" / "seed_0"
+    shutil.copytree(repository_root() / "data" / "default" / "short_icm" / "seed_0", run)
+    written = redraw_recordings(tmp_path, regimes=("default",))
+    assert [p.name for p in written] == ["short_icm.rrd", "short_icm_full_view.rrd"]
+    for path in written:
+        assert drawn_from(path, [run / "model.pt"])
+        episodes = {e for chunk in RrdReader(path).stream() if chunk.entity_path == "/about"
+                    for e in chunk.to_record_batch().column("episode").to_pylist()}
+        assert episodes == set(range(RECORDED_EPISODES))

@@ -165,6 +165,11 @@ def test_the_default_blueprint_shows_each_agents_archive_policy_cells_and_detach
     unlabelled = [entity for entity, p in parts.items() if "/overrides/world/agents/" in entity
                   and p.get("Points2D:show_labels") == [[False]]]
     assert len(unlabelled) == 16 * 4, len(unlabelled)
+    # and draw the arena's border wider, over the cells
+    from igx_lite.viz.training_recording import MAP_ARENA_LINE
+
+    borders = [p for entity, p in parts.items() if "/overrides/world/arena" in entity and "LineStrips2D:radii" in p]
+    assert len(borders) == 16 and all(p["LineStrips2D:radii"] == [[pytest.approx(MAP_ARENA_LINE)]] for p in borders), borders[:1]
 
 
 def test_the_curves_plot_detachment_its_two_counts_and_the_archive_size_apart_named_in_words(igx_run):

@@ -158,13 +158,22 @@ or two): 1,472 archive pixels, and it fails here; opened paused, on its first pi
 is detached yet: 0 orange pixels, and it fails too."""
 
 
+BORDERS_OVER_ARCHIVE = 2
+"""At load, the archive row (the top 3/8 of the screen) shows the arena's border over the cells: at least this many
+grey runs of 100 px or more side by side in one row (measured: 2; before the cells left gaps and the border was drawn
+wider, 0: the archive was a wall of touching discs)."""
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
-    watch(RECORDING, tmp_path,
-          lambda image: {what: pixels_of(image, colors) for what, (colors, _) in AT_LOAD.items()},
-          lambda counts, image: all(counts[what] >= n for what, (_, n) in AT_LOAD.items()),
-          lambda counts, image: f"the viewer shows {counts} pixels, expected at least "
-                                f"{ {w: n for w, (_, n) in AT_LOAD.items()} }")
+    def measure(image):
+        counts = {what: pixels_of(image, colors) for what, (colors, _) in AT_LOAD.items()}
+        counts["arena borders over the archive"] = long_runs(image[: image.shape[0] * 3 // 8], ARENA_GREY, 100)
+        return counts
+
+    expected = {**{w: n for w, (_, n) in AT_LOAD.items()}, "arena borders over the archive": BORDERS_OVER_ARCHIVE}
+    watch(RECORDING, tmp_path, measure, lambda counts, image: all(counts[w] >= n for w, n in expected.items()),
+          lambda counts, image: f"the viewer shows {counts} pixels, expected at least {expected}")
 
 
 EPISODES = Path(os.environ.get("IGX_EPISODE_RECORDING", repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"))

@@ -43,6 +43,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import rerun as rr
 import rerun.blueprint as rrb
 import torch
 
@@ -89,6 +90,8 @@ ARCHIVE_SCALE = "log"
 """The archive's cells are coloured on a log scale of the episode they were found in (0 dark, 10 blue, the last
 bright; :class:`~igx_lite.viz.recording_layers.GridLayer`'s ``scale``): most cells are found early, and on a linear
 scale the last picture was a wall of one dark colour."""
+MAP_ARENA_LINE = 0.02
+"""Half-width of the arena's border in the pictures and the whole archive, in arena units: drawn over the cells."""
 CELL_DISC = 0.4
 """A cell's disc has a radius of this share of the cell's side: gaps between the discs (0.5 closes them), where
 the arena's border shows through."""
@@ -302,9 +305,12 @@ def training_blueprint(scene: Scene, has_archive: bool, episodes: int, archive_h
     # them all, is not drawn on the plot's edge.
     counts_axis = None if arena_cells is None else rrb.ScalarAxis(range=(0.0, 1.1 * arena_cells))
 
+    # The arena's border drawn wider than in an episode's arena: in these small views a 2-pixel line over the cells.
+    overrides = {**unlabelled(scene), "world/arena": [rr.LineStrips2D.from_fields(radii=MAP_ARENA_LINE)]}
+
     def view(title: str, contents, bounds=arena) -> rrb.Spatial2DView:
         return rrb.Spatial2DView(name=title, origin="world", contents=[*scenery, *contents], visual_bounds=bounds,
-                                 overrides=unlabelled(scene))
+                                 overrides=overrides)
 
     columns = []
     for name, role in agents:
