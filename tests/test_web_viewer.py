@@ -160,8 +160,8 @@ is detached yet: 0 orange pixels, and it fails too."""
 
 BORDERS_OVER_ARCHIVE = 2
 """At load, the archive row (the top 3/8 of the screen) shows the arena's border over the cells: at least this many
-grey runs of 100 px or more side by side in one row (measured: 2; before the cells left gaps and the border was drawn
-wider, 0: the archive was a wall of touching discs)."""
+grey runs of 100 px or more side by side in one row (measured: 4; before the cells left gaps and the border was drawn
+wider over them, 0: the archive was a wall of touching discs)."""
 
 
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
