@@ -158,13 +158,22 @@ or two): 1,472 archive pixels, and it fails here; opened paused, on its first pi
 is detached yet: 0 orange pixels, and it fails too."""
 
 
+BORDERS_OVER_ARCHIVE = 2
+"""At load, the archive row (the top 3/8 of the screen) shows the arena's border over the cells: at least this many
+grey runs of 100 px or more side by side in one row (measured: 4; before the cells left gaps and the border was drawn
+wider over them, 0: the archive was a wall of touching discs)."""
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_training_recording_shows_its_views_in_the_web_viewer(tmp_path):
-    watch(RECORDING, tmp_path,
-          lambda image: {what: pixels_of(image, colors) for what, (colors, _) in AT_LOAD.items()},
-          lambda counts, image: all(counts[what] >= n for what, (_, n) in AT_LOAD.items()),
-          lambda counts, image: f"the viewer shows {counts} pixels, expected at least "
-                                f"{ {w: n for w, (_, n) in AT_LOAD.items()} }")
+    def measure(image):
+        counts = {what: pixels_of(image, colors) for what, (colors, _) in AT_LOAD.items()}
+        counts["arena borders over the archive"] = long_runs(image[: image.shape[0] * 3 // 8], ARENA_GREY, 100)
+        return counts
+
+    expected = {**{w: n for w, (_, n) in AT_LOAD.items()}, "arena borders over the archive": BORDERS_OVER_ARCHIVE}
+    watch(RECORDING, tmp_path, measure, lambda counts, image: all(counts[w] >= n for w, n in expected.items()),
+          lambda counts, image: f"the viewer shows {counts} pixels, expected at least {expected}")
 
 
 EPISODES = Path(os.environ.get("IGX_EPISODE_RECORDING", repository_root() / "data" / "default" / "recordings" / "long_igx50.rrd"))
@@ -189,12 +198,25 @@ def longest_run(image: np.ndarray, color) -> int:
     return best
 
 
+ON_TOP = 0.8
+"""At step 0 of :data:`EPISODES` predator 2 stands on a landmark: drawn above it, it shows at least this share of
+predator 0's pixels of its own colour in the arena's half of the screen (measured: 1.14; drawn under the landmark,
+as before, 0.68: only its label showed)."""
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
-def test_an_episode_recordings_arena_fills_its_view_in_the_web_viewer(tmp_path):
-    watch(EPISODES, tmp_path, lambda image: longest_run(image, ARENA_GREY),
-          lambda run, image: run >= ARENA_SHARE * image.shape[1],
-          lambda run, image: f"the arena's border spans {run} of {image.shape[1]} pixels, expected at least "
-                             f"{ARENA_SHARE:.0%}")
+def test_an_episode_recordings_arena_fills_its_view_with_every_agent_above_the_landmarks_in_the_web_viewer(tmp_path):
+    from igx_lite.viz.palette import PREDATOR_COLORS
+
+    def measure(image):
+        arena = image[:, : image.shape[1] * 2 // 5]  # the arena's view: 2/5 of the width
+        shown = pixels_of(arena, [PREDATOR_COLORS[2]]) / max(pixels_of(arena, [PREDATOR_COLORS[0]]), 1)
+        return longest_run(image, ARENA_GREY), round(shown, 2)
+
+    watch(EPISODES, tmp_path, measure,
+          lambda m, image: m[0] >= ARENA_SHARE * image.shape[1] and m[1] >= ON_TOP,
+          lambda m, image: f"the arena's border spans {m[0]} of {image.shape[1]} pixels, expected at least "
+                           f"{ARENA_SHARE:.0%}; predator 2 shows {m[1]} of predator 0's pixels, expected {ON_TOP}")
 
 
 def long_runs(image: np.ndarray, color, length: int) -> int:
@@ -262,16 +284,24 @@ def jupyterlab(folder: Path):
         server.wait(timeout=20)
 
 
+def fits(browser) -> tuple[float, float]:
+    """The height of the notebook's first cell and of the notebook's visible area, in pixels."""
+    js = ("(() => { const h = s => document.querySelector(s).getBoundingClientRect().height;"
+          " return [h('.jp-Cell'), h('.jp-NotebookPanel-notebook')]; })()")
+    return tuple(browser.call("Runtime.evaluate", returnByValue=True, expression=js)["result"]["value"])
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
-    """A notebook in JupyterLab, in headless Chromium, runs ``show_inline`` on the training recording, then moves
-    its time cursor to episode 250 from a second cell; the widget must show the recording's own layout at that
-    moment (the pictures tab, detached cells included), read from the screenshot's pixels."""
+    """A notebook in JupyterLab, in headless Chromium at 1500 x 900, runs ``show_inline`` on the training recording
+    at the widget's default height: the cell fits in the notebook's area (at 720 px it was 849 px tall, the area
+    779). Then it moves its time cursor to episode 250 from a second cell; the widget must show the recording's
+    own layout at that moment (the pictures tab, detached cells included), read from the screenshot's pixels."""
     import nbformat
 
     assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
     cells = ["from igx_lite.viz.viewer import show_inline\n"
-             f"viewer = show_inline({str(RECORDING)!r}, height=560)  # fits below the cell",
+             f"viewer = show_inline({str(RECORDING)!r})  # at its default height",
              "viewer.set_time_ctrl('episode', sequence=250, play=False)"]
     kernel = {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}
     notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells], metadata={"kernelspec": kernel})
@@ -288,6 +318,7 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
     with jupyterlab(tmp_path) as (base, token):
         browser = Browser(tmp_path / "profile")
         try:
+            browser.call("Emulation.setDeviceMetricsOverride", width=1500, height=900, deviceScaleFactor=1, mobile=False)
             browser.call("Page.navigate", url=f"{base}/lab/tree/viewer.ipynb?token={token}")
             deadline = time.monotonic() + 120
             while True:  # until the notebook's kernel is up
@@ -306,6 +337,9 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
                 wait_for(browser, tmp_path, shown, lambda counts, image: enough(counts),
                          lambda counts, image: f"({stage}) the inline viewer shows {counts} pixels, expected at least "
                                                f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
+                if stage == "layout":  # the whole cell, its code, output and widget, fits in the notebook's area
+                    cell, notebook = fits(browser)
+                    assert cell <= notebook, f"the viewer's cell is {cell:.0f} px tall; the notebook shows {notebook:.0f}"
                 run_cell(1)  # the time cursor to episode 250, once the recording is in
         finally:
             browser.close()

@@ -2,12 +2,13 @@
 
 :func:`write_episodes` turns :class:`~igx_lite.rollout.EpisodeTrace` objects into
 one ``.rrd`` file, with no display and no network, and stores a default layout
-(:func:`blueprint`) in it. Open the file with the ``rerun`` command of the venv::
+(:func:`~igx_lite.viz.episode_layout.blueprint`) in it. Open the file with the ``rerun`` command of the venv::
 
     .venv/bin/rerun path/to/file.rrd                # the native viewer
     .venv/bin/rerun --serve-web --bind 127.0.0.1 path/to/file.rrd    # the same viewer, in a browser on localhost
 
-What you see: on the left the arena, on the right the rewards.
+What you see (:mod:`igx_lite.viz.episode_layout`): on the left the arena; on the right a zoomed-out view,
+the notes on the episode showing, and the rewards.
 
 * ``world/arena``: the square [-1, 1]^2; a prey outside it is punished.
 * ``world/landmarks/<name>``: the obstacles, grey circles of their true radius;
@@ -24,6 +25,8 @@ What you see: on the left the arena, on the right the rewards.
   key has its own plot, so that intrinsic rewards (about 0.001) are not flattened
   by the +10 of a catch.
 * ``episode/return/<name>``: each agent's episode return, one point per episode.
+* ``about``: the notes, one document per episode at its frame 0 (:func:`about_text`): which episode of how
+  many shows, how it went, and what the discs, rings, lines and square are.
 
 The annotation context at the root names the classes (predator, prey, landmark,
 and the cells of :mod:`igx_lite.viz.recording_layers`): hover an entity to read its
@@ -50,10 +53,11 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from igx_lite.checkpoint import atomic_write_bytes
-from igx_lite.env import Scene
+from igx_lite.env import CATCH_REWARD, Scene
 from igx_lite.rollout import EpisodeTrace
 from igx_lite.viz import palette
-from igx_lite.viz.palette import PREDATOR_COLORS, PREY_COLORS
+from igx_lite.viz.episode_layout import blueprint, view_half
+from igx_lite.viz.palette import PREDATOR_COLOR_NAMES, PREDATOR_COLORS, PREY_COLORS
 from igx_lite.viz.recording_checks import check_traces, episode_numbers, episode_starts, verify_recording, write_error
 from igx_lite.viz.recording_layers import (CELL_CLASSES, LANDMARK, PREDATOR, PREY, GridLayer, PathLayer, SeriesLayer,
                                            TextLayer, log_layers, rgb8 as _rgb8, view_xy)
@@ -64,15 +68,13 @@ VIEW_CIRCLE_POINTS = 48
 """Corners of the polygon that draws an agent's view radius."""
 VIEW_ALPHA = 0.35
 """Opacity of the view circle (0: invisible, 1: the agent's colour)."""
-VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.006
+VIEW_LINE, TRAIL_LINE, ARENA_LINE = 0.004, 0.008, 0.01
 """Half-widths of the lines, in arena units."""
 ARENA_HALF = 1.0
 """The arena is [-ARENA_HALF, ARENA_HALF]^2, where the prey's boundary penalty grows fast."""
-VIEW_BOUNDS_HALF = 1.5
-"""The 2D view opens on at least [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF]^2, wider if an agent goes further."""
-VIEW_MARGIN = 1.05
-"""The bounds reach this factor beyond the furthest agent."""
-
+LANDMARK_DRAW_ORDER, AGENT_DRAW_ORDER = 25.0, 40.0
+"""Landmarks are drawn above the lines (rerun's default for lines: 20) and agents above landmarks: a predator on a
+landmark stays in sight."""
 Times = list[rr.TimeColumn]  # the three timelines of some frames of one episode, see episode_times
 
 # A closed polygon of unit radius around the origin: (VIEW_CIRCLE_POINTS + 1, 2),
@@ -94,53 +96,22 @@ def agent_colors(scene: Scene) -> np.ndarray:
     return palette.agent_colors(scene.n_predators, scene.n_agents)
 
 
-def view_half(traces: Sequence[EpisodeTrace], n_agents: int) -> float:
-    """Half-side of a square view around the origin that holds every agent at every frame."""
-    furthest = max(float(np.abs(t.positions[:, :n_agents]).max()) for t in traces)
-    return max(VIEW_BOUNDS_HALF, VIEW_MARGIN * furthest)
-
-
-def blueprint(scene: Scene, series_keys: Sequence[str] = ("extrinsic",), half: float = VIEW_BOUNDS_HALF) -> rrb.Blueprint:
-    """The default layout, made for a first look: the arena filling its view (``[-VIEW_BOUNDS_HALF,
-    VIEW_BOUNDS_HALF]^2``) with a small zoomed-out view below it that holds every agent of every frame
-    (``[-half, half]^2``); on the right the rewards per role, a plot per extra reward (e.g. intrinsic) and
-    the returns, one point per episode. Titles put the distinguishing word first; the side panels start
-    collapsed and the timeline paused, at its start."""
-    agents = scene.names[: scene.n_agents]
-    predators, prey = agents[: scene.n_predators], agents[scene.n_predators :]
-    arena, every = [-VIEW_BOUNDS_HALF, VIEW_BOUNDS_HALF], [-half, half]
-    extras = [key for key in series_keys if key != "extrinsic"]
-    corner = rrb.PlotLegend(corner="LeftTop")  # out of the way of the late steps, where the rewards come
-
-    def plot(name: str, contents) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, origin="rewards", contents=contents, plot_legend=corner)
-
-    plots = [
-        # One plot per role: predators share +10 per catch, the prey's rewards are negative, so one axis for
-        # both would flatten both.
-        plot("rewards · predators", [f"+ /rewards/{name}/extrinsic" for name in predators]),
-        plot("rewards · prey", [f"+ /rewards/{name}/extrinsic" for name in prey]),
-        *[plot(f"{key} rewards · every agent", [f"+ /rewards/{name}/{key}" for name in agents]) for key in extras],
-        rrb.TimeSeriesView(name="returns · one point per episode (extrinsic)", origin="episode/return",
-                           plot_legend=corner),
-    ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            # The arena about as wide as it is tall, so that it fills its view.
-            rrb.Spatial2DView(name=f"arena · +y up, {len(predators)} predators, {len(prey)} prey", origin="world",
-                              visual_bounds=rrb.VisualBounds2D(x_range=arena, y_range=arena)),
-            rrb.Vertical(
-                rrb.Spatial2DView(name="zoomed out · every agent, every frame", origin="world",
-                                  visual_bounds=rrb.VisualBounds2D(x_range=every, y_range=every)),
-                *plots,
-                row_shares=[2] + [1] * len(plots),
-            ),
-            column_shares=[2, 3],
-        ),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="global_step", play_state="paused"),  # press play (or Space) to watch
-    )
+def about_text(scene: Scene, trace: EpisodeTrace, k: int, n: int) -> str:
+    """The notes beside the views while episode ``k`` (0-based) of ``n`` shows: which one it is, how it went,
+    and what each drawn thing means (Markdown)."""
+    P = scene.n_predators
+    catches = int(round(trace.returns[0] / CATCH_REWARD))  # every predator gets CATCH_REWARD per contact
+    seed = "" if trace.seed is None else f" · reset seed {trace.seed}"
+    ring = ("" if scene.view_radius is None else
+            f"- **Rings**: what each agent sees (radius {scene.view_radius:g}); beyond it, nothing.\n")
+    colours = ", ".join(PREDATOR_COLOR_NAMES[j % len(PREDATOR_COLOR_NAMES)] for j in range(P))
+    return (f"### Episode {k + 1} of {n}{seed}\n"
+            f"{trace.length} steps; {catches} catch{'es' * (catches != 1)} (predators +{CATCH_REWARD:g} each, "
+            f"shared); the prey's return {float(trace.returns[P:].sum()):+.1f}.\n\n"
+            f"- **Discs**: predators {colours}; the prey green; grey: landmarks (obstacles).\n{ring}"
+            f"- **Lines**: where each agent was in the last {TRAIL_FRAMES} frames.\n"
+            f"- **Square**: the arena; outside it the prey is punished.\n"
+            "- Space plays and pauses; the plots run over all the episodes.")
 
 
 # ---------------------------------------------------------------------------
@@ -157,8 +128,9 @@ def write_episodes(
     recording_id: str | None = None,
     layers: Sequence[GridLayer | PathLayer | SeriesLayer | TextLayer] = (),
     default_blueprint: rrb.Blueprint | None = None,
+    notes: bool = True,
 ) -> Path:
-    """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`blueprint` stored in it.
+    """Write ``traces`` to the ``.rrd`` file ``path``, with :func:`~igx_lite.viz.episode_layout.blueprint` stored in it.
 
     Frame ``t`` of trace ``k`` (``t = 0..T``, frame 0 is the reset) sits at
     ``global_step = global_steps[k] + t``, ``episode = episodes[k]``, ``step = t``.
@@ -169,7 +141,8 @@ def write_episodes(
     Without ``episodes``, trace ``k`` is episode ``k``. ``layers`` are coloured
     grids drawn under the agents (e.g. curiosity maps, Go-Explore's archive) and
     paths (e.g. exploration phases), and series (e.g. training metrics).
-    ``default_blueprint`` replaces :func:`blueprint` as the layout stored in the file.
+    ``default_blueprint`` replaces :func:`~igx_lite.viz.episode_layout.blueprint` as the layout stored in the file. ``notes``: at each
+    episode's first frame, the notes the layout shows beside the views (``about``, :func:`about_text`).
 
     The file appears under its name only once complete: it is written beside
     ``path`` under a temporary name, then renamed. Returns ``path`` as a Path.
@@ -181,12 +154,15 @@ def write_episodes(
 
     keys = series_keys_of(traces)
     if default_blueprint is None:
-        default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents))
+        default_blueprint = blueprint(scene, keys, view_half(traces, scene.n_agents), traces)
 
     def log(rec: rr.RecordingStream) -> None:
         log_scene(rec, scene, keys)
-        for trace, start, episode in zip(traces, starts, episode_ids):
+        for k, (trace, start, episode) in enumerate(zip(traces, starts, episode_ids)):
             log_episode(rec, scene, trace, start, episode)
+            if notes:
+                text = rr.TextDocument.columns(text=[about_text(scene, trace, k, len(traces))], media_type=["text/markdown"])
+                rec.send_columns("about", indexes=episode_times(start, episode, np.zeros(1, np.int64)), columns=text)
         log_layers(rec, scene, layers, _rgb8(agent_colors(scene)))
 
     return write_recording(path, default_blueprint, log, app_id=app_id, recording_id=recording_id)
@@ -267,10 +243,12 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str], roo
     for i, name in enumerate(scene.names):
         if i < scene.n_agents:
             entity, label, class_id = f"{root}world/agents/{name}", roles[i], PREDATOR if i < scene.n_predators else PREY
+            order = AGENT_DRAW_ORDER
         else:
             entity, label, class_id = f"{root}world/landmarks/{name}", None, LANDMARK  # hover names it; labels overlap
+            order = LANDMARK_DRAW_ORDER
         style = rr.Points2D.from_fields(radii=scene.radii[i], colors=rgb[i], labels=label, class_ids=class_id,
-                                        show_labels=label is not None)
+                                        show_labels=label is not None, draw_order=order)
         rec.log(entity, style, static=True)
     for i, name in enumerate(scene.names[: scene.n_agents]):
         if scene.view_radius is not None:
@@ -280,7 +258,9 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, series_keys: list[str], roo
         trail_style = rr.LineStrips2D.from_fields(radii=TRAIL_LINE, colors=rgb[i])
         rec.log(f"{root}world/trails/{name}", trail_style, static=True)
         for key in series_keys:
-            rec.log(f"{root}rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}"), static=True)
+            # Min and max of the steps a pixel holds: rerun's default, their average, drew a catch's +10 as +5.
+            rec.log(f"{root}rewards/{name}/{key}", rr.SeriesLines(colors=rgb[i], names=f"{roles[i]} {key}",
+                                                                  aggregation_policy="minmax"), static=True)
         rec.log(f"{root}episode/return/{name}", rr.SeriesPoints(colors=rgb[i], names=f"{roles[i]} return", markers="circle",
                                                           marker_sizes=4.0), static=True)
 
