@@ -170,6 +170,13 @@ def gumbel_noise(shape: torch.Size, generator: torch.Generator) -> torch.Tensor:
     return -torch.log(-torch.log(u))
 
 
+def gumbel_noise_numpy(shape: tuple, rng: np.random.Generator) -> np.ndarray:
+    """The same Gumbel(0, 1) noise for acting, drawn from numpy's generator (the acting loop runs in numpy, one
+    step at a time, where a torch call per step costs more than the step): ``-log(E)`` with ``E ~ Exp(1)``, and
+    ``E = -log(U)``, so this is :func:`gumbel_noise`'s ``-log(-log(U))``."""
+    return -np.log(rng.exponential(size=shape))
+
+
 def gumbel_softmax(logits: torch.Tensor, generator: torch.Generator, temperature: float = 1.0) -> torch.Tensor:
     """Straight-through Gumbel-softmax sample of shape ``logits.shape``.
 
@@ -247,7 +254,7 @@ class MADDPG:
         if logits is None:
             logits = self.actors.numpy_forward(obs)  # (A, n_actions)
         if rng is not None:
-            logits = logits - np.log(rng.exponential(size=logits.shape))  # + Gumbel(0, 1) noise
+            logits = logits + gumbel_noise_numpy(logits.shape, rng)
         return logits.argmax(axis=1)
 
     # -- learning -----------------------------------------------------------

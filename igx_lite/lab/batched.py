@@ -38,6 +38,7 @@ from igx_lite.goexplore import GoExplore, inside_arena
 from igx_lite.lab.batched_game import BatchedTagGame
 from igx_lite.lab.batched_learners import BatchedICM, BatchedMADDPG
 from igx_lite.lab.files import input_root
+from igx_lite.maddpg import gumbel_noise_numpy
 from igx_lite.train import EpisodeRecord, Trainer
 from igx_lite.train_config import EVAL_SEED, TEST_SEED, TrainConfig
 
@@ -135,7 +136,7 @@ class BatchTrainer:
         logits = learner.logits(obs)
         actions = np.empty(logits.shape[:2], dtype=np.int64)
         for s, rng in enumerate(rngs):
-            row = logits[s] - np.log(rng.exponential(size=logits[s].shape))
+            row = logits[s] + gumbel_noise_numpy(logits[s].shape, rng)
             actions[s] = row.argmax(axis=1)
         self._fix(obs[:, None], actions[:, None])
         return actions
