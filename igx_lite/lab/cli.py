@@ -57,8 +57,8 @@ def add_bench_command(commands) -> None:
                        "learn: several seeds trained, then played against random agents; floor: one per-step "
                        "learning step against the time of its own matrix multiplies alone; sweep: seed-runs per core-hour of an "
                        "experiment-4 arm, single-run trainer against seed batches (--batch-sizes), and each against "
-                       "the runs' multiply floor; notebooks: each notebook's wall time and kernel memory, smoke and "
-                       "full mode, into data/course/costs.json (COURSE.md's lab times)")
+                       "the runs' multiply floor; notebooks: each notebook's wall time and kernel memory in each "
+                       "budget (smoke, class, full), into data/course/costs.json (COURSE.md's lab times)")
     bench.add_argument("--preset", choices=list(PRESETS) + ["both"], default="default",
                        help="train/learn: MADDPG preset (default: %(default)s)")
     bench.add_argument("--episodes", type=positive_int, default=None,
@@ -80,10 +80,12 @@ def add_bench_command(commands) -> None:
     bench.add_argument("--view-radius", type=view_radius, default="0.5", help="learn: view radius, or none (default: %(default)s)")
     bench.add_argument("--steps", type=positive_int, default=20_000, help="random joint steps per run (default 20000)")
     bench.add_argument("--repeats", type=positive_int, default=3, help="runs per game; the fastest counts (default 3)")
-    bench.add_argument("--modes", nargs="+", choices=["smoke", "full"], default=["smoke", "full"],
-                       help="notebooks: the modes to run each notebook in (default: smoke full)")
+    bench.add_argument("--modes", nargs="+", choices=["smoke", "class", "full"], default=["smoke", "class", "full"],
+                       help="notebooks: the budgets to run each notebook in (default: smoke class full)")
     bench.add_argument("--only", nargs="+", metavar="NOTEBOOK", default=None,
                        help="notebooks: measure only these (e.g. 00_the_game) and keep the others' entries")
+    bench.add_argument("--keep", default=None, metavar="DIR",
+                       help="notebooks: keep every executed notebook in DIR, as <name>.<budget>.ipynb (default: none)")
     bench.add_argument("--seed", type=bounded_int(0, INT64_MAX, " (a 64-bit seed)"), default=0,
                        help="seed of the random actions and resets (default 0)")
 
@@ -350,7 +352,7 @@ def bench_command(args: argparse.Namespace) -> int:
         unknown = sorted(set(args.only or ()) - {p.stem for p in every} - {p.name for p in every})
         if unknown:
             raise ConfigError(f"--only {' '.join(unknown)}: no such notebook (they are {', '.join(p.stem for p in every)})")
-        measure(chosen, modes=tuple(args.modes), merge=args.only is not None)
+        measure(chosen, modes=tuple(args.modes), merge=args.only is not None, keep=args.keep and Path(args.keep))
     elif args.what == "env":
         print(bench.format_env_result(bench.bench_env(steps=args.steps, repeats=args.repeats, seed=args.seed)))
     elif args.what == "train":
