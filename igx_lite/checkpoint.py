@@ -11,13 +11,12 @@ every file the kit writes goes through it). A failed write is a :class:`WriteErr
 
 from __future__ import annotations
 
-import io
 import os
 import tempfile
 from collections.abc import Callable
+from typing import BinaryIO
 from pathlib import Path
 
-import torch
 
 TEMPORARY_SUFFIX = ".tmp"
 """Temporary files are ``.<name>.<random>.tmp`` beside their final name (:func:`atomic_write_bytes`)."""
@@ -35,11 +34,13 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # reading the umask means setting it; put it back at once
 
 
-def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], None] | None = None) -> Path:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``.
+def atomic_write(path: str | Path, write: Callable[[BinaryIO], None],
+                 check: Callable[[Path], None] | None = None) -> Path:
+    """Write a file at ``path`` by calling ``write(f)`` on a temporary file in the same folder, then ``os.replace``.
 
     A crash leaves either the old file or the new one, never a partial one. ``check(tmp)``, if given, reads
-    the written temporary file back before it takes the name; whatever it raises stops the write.
+    the written temporary file back before it takes the name; whatever it raises stops the write. ``write``
+    streams into the file, so a large checkpoint is never held in memory a second time as bytes.
     """
     path = Path(path)
     try:
@@ -49,11 +50,9 @@ def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], No
         raise WriteError(f"cannot write {path}: {err.strerror or err}") from None
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
-        if os.path.getsize(tmp) != len(data):  # checked before it takes the final name
-            raise OSError(f"{os.path.getsize(tmp)} of {len(data)} bytes written")
         if check is not None:
             check(Path(tmp))
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for everyone
@@ -68,6 +67,18 @@ def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], No
     return path
 
 
+def atomic_write_bytes(path: str | Path, data: bytes, check: Callable[[Path], None] | None = None) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_write`); the file's size is checked before ``check``."""
+
+    def complete(tmp: Path) -> None:
+        if os.path.getsize(tmp) != len(data):  # checked before it takes the final name
+            raise OSError(f"{os.path.getsize(tmp)} of {len(data)} bytes written")
+        if check is not None:
+            check(tmp)
+
+    return atomic_write(path, lambda f: f.write(data), complete)
+
+
 FORMAT, VERSION = "igx_lite-checkpoint", 1
 
 
@@ -76,9 +87,37 @@ class CheckpointError(RuntimeError):
 
 
 def save_checkpoint(path: str | Path, state: dict) -> Path:
-    buffer = io.BytesIO()
-    torch.save({"format": FORMAT, "version": VERSION, **state}, buffer)
-    return atomic_write_bytes(path, buffer.getvalue())
+    import torch  # here, not at the top: the file helpers below serve modules that never touch torch (notebook 00)
+
+    # Straight into the file: through io.BytesIO and bytes, a checkpoint whose replay buffer holds a
+    # 2,000-episode run (112 MB) took two more copies of it at once.
+    def write(f: BinaryIO) -> None:
+        recorded = _WriteErrors(f)
+        try:
+            torch.save({"format": FORMAT, "version": VERSION, **state}, recorded)
+        except RuntimeError:  # torch reports a failed write (disk full, file too large) as its own error
+            if recorded.error is not None:
+                raise recorded.error from None  # the OSError that says why, as atomic_write_bytes would raise it
+            raise
+
+    return atomic_write(path, write)
+
+
+class _WriteErrors:
+    """A binary file that remembers the ``OSError`` its ``write`` raised (torch.save replaces it with its own)."""
+
+    def __init__(self, file: BinaryIO) -> None:
+        self.file, self.error = file, None
+
+    def write(self, data: bytes) -> int:
+        try:
+            return self.file.write(data)
+        except OSError as err:
+            self.error = err
+            raise
+
+    def flush(self) -> None:
+        self.file.flush()
 
 
 def load_checkpoint(path: str | Path, config: dict, normalise=None) -> dict:
@@ -86,6 +125,8 @@ def load_checkpoint(path: str | Path, config: dict, normalise=None) -> dict:
 
     ``normalise`` (optional) maps a stored config to its current form before comparing.
     """
+    import torch  # here, not at the top: see save_checkpoint
+
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
