@@ -4,7 +4,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Smoke mode: notebooks read IGX_SMOKE and run tiny budgets under test. The committed notebooks are the instructor
+# Budgets: notebooks read IGX_BUDGET (smoke, class or full; full by default) through igx_lite.course.budgets, and
+# IGX_SMOKE=1 means smoke: tiny budgets under test. The committed notebooks are the instructor
 # edition (solutions in the exercise cells); `make student` writes the student edition into $(STUDENT).
 NBVAL := --nbval-lax --nbval-current-env
 
@@ -20,7 +21,7 @@ $(STAMP): environment.txt pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	IGX_SMOKE=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
+	IGX_SMOKE=1 IGX_BUDGET=smoke MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest tests -q
@@ -29,7 +30,7 @@ test-fast: $(STAMP)
 # and kept) and store its outputs in place; then the computed blocks of docs/results.md from data/.
 notebooks: $(STAMP)
 	cd notebooks && for nb in *.ipynb; do \
-		env -u IGX_SMOKE -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
+		env -u IGX_SMOKE -u IGX_BUDGET -u MPLBACKEND ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
 			--ExecutePreprocessor.timeout=3600 "$$nb" || exit 1; \
 	done
 	$(MAKE) readme
@@ -40,7 +41,8 @@ readme: $(STAMP)
 		exp4_report.write_readme_block('docs/results.md', 'data'); \
 		exp4_report.write_readme_block('docs/results.md', 'data', exp5.README_START, exp5.README_END, exp5.readme_block); \
 		exp4_report.write_readme_block('docs/results.md', 'data', exp6.README_START, exp6.README_END, exp6.readme_block)"
-	$(BIN)/python -c "from igx_lite.course import schedule; schedule.write_course_block('docs/course.md')"
+	$(BIN)/python -c "from igx_lite.course import schedule; schedule.write_course_block('docs/course.md'); \
+		schedule.write_hub_block('docs/teaching.md')"
 
 # As root (a container) JupyterLab refuses to start without --allow-root.
 lab: $(STAMP)

@@ -25,11 +25,26 @@ def test_the_course_page_holds_the_table_make_readme_computes():
     assert block == schedule.course_block(ROOT / "notebooks", ROOT / "data").strip(), "run `make readme`"
 
 
-def test_every_notebook_is_measured_in_both_modes_and_the_points_add_up():
+def test_the_teaching_page_holds_the_hub_sizing_make_readme_computes():
+    page = (ROOT / "docs" / "teaching.md").read_text()
+    block = page.split(schedule.HUB_START, 1)[1].split(schedule.HUB_END, 1)[0].strip()
+    assert block == schedule.hub_block(ROOT / "notebooks", ROOT / "data").strip(), "run `make readme`"
+
+
+def test_the_class_budget_of_every_week_fits_sixty_students_on_a_16_core_hub_in_a_two_hour_lab():
+    rows = [r for r in schedule.hub_rows(ROOT / "notebooks", ROOT / "data") if r["budget"] == "class"]
+    sixty = next(r for r in rows if r["students"] == 60)
+    assert sixty["cores"] <= 16 and sixty["core_minutes"] <= 16 * 120 / 60, sixty
+    # The arithmetic the page states: students x core-seconds / lab seconds, rounded up.
+    assert sixty["cores"] == -(-int(60 * sixty["core_minutes"] * 60) // (120 * 60))
+
+
+def test_every_notebook_is_measured_in_every_budget_and_the_points_add_up():
     record = json.loads((ROOT / "data" / "course" / "costs.json").read_text())
     rows = schedule.schedule_rows(ROOT / "notebooks", ROOT / "data")
-    assert all(r["smoke"] and r["full"] for r in rows), [r["notebook"] for r in rows if not (r["smoke"] and r["full"])]
-    assert all(r["full"]["seconds"] > 0 and r["full"]["peak_kernel_mb"] > 50 for r in rows)
+    missing = [(r["notebook"], m) for r in rows for m in costs.MODES if not r[m]]
+    assert not missing, missing
+    assert all(r[m]["seconds"] > 0 and r[m]["peak_kernel_mb"] > 50 and "load" in r[m] for r in rows for m in costs.MODES)
     assert "host" not in record["provenance"]["machine"]
     points = 0
     for path in sorted(notebooks_folder().glob("*.ipynb")):
@@ -58,3 +73,16 @@ def test_a_notebook_is_measured_in_smoke_mode_without_touching_the_file(tmp_path
     merged = costs.measure([other], modes=("smoke",), out=tmp_path / "costs.json", progress=False, merge=True)
     assert set(merged["costs"]) == {"tiny.ipynb", "other.ipynb"}
     assert merged["costs"]["tiny.ipynb"]["smoke"] == cost and "measured" in merged["costs"]["tiny.ipynb"]
+
+
+def test_every_notebook_prints_what_it_costs_in_every_budget_at_its_top():
+    record = json.loads((ROOT / "data" / "course" / "costs.json").read_text())
+    for path in sorted(notebooks_folder().glob("*.ipynb")):
+        cells = nbformat.read(path, as_version=4).cells
+        printing = [k for k, c in enumerate(cells) if f'cost_summary("{path.name}")' in c.source]
+        assert len(printing) == 1 and printing[0] <= 9, (path.name, printing)  # after 08's and 09's design cells
+        text = costs.cost_summary(path.name, record)
+        assert record["provenance"]["machine"]["cpu"] in text and "not measured" not in text, text
+        for mode in costs.MODES:
+            cost = record["costs"][path.name][mode]
+            assert f"  {mode:5s}  {costs.minutes(cost['seconds']):>7s}, kernel peak memory {cost['peak_kernel_mb']} MB" in text
