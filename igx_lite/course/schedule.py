@@ -32,8 +32,8 @@ HUB_STUDENTS = (20, 60, 120)
 HUB_CORES = 16
 """The hub whose wait the table shows when every student starts the same notebook at once."""
 OPEN_NOTEBOOKS = 2
-"""Kernels a student keeps running at once: the notebook in hand and the one before it (a kernel holds its memory
-until it is shut down)."""
+"""Kernels a student keeps running at once: the notebook in hand and the one before it in the schedule (a kernel
+holds its memory until it is shut down)."""
 
 
 def graded_cells(notebook: Path) -> dict:
@@ -127,8 +127,8 @@ def hub_rows(notebooks: str | Path = "notebooks", data: str | Path = "data", stu
     wall seconds count as that many core-seconds (an overestimate where the machine was loaded meanwhile). Cores:
     students x the week's core-seconds / the lab's seconds, rounded up (the runs spread over the lab). All at
     once: students kernels share ``hub_cores`` cores, so each runs students / hub_cores times slower, where that
-    is more than 1. Memory: students x ``OPEN_NOTEBOOKS`` x the largest kernel peak of any notebook in that
-    budget."""
+    is more than 1. Memory: students x the largest sum of the kernel peaks of ``OPEN_NOTEBOOKS`` notebooks in a
+    row of the schedule, in that budget."""
     rows = schedule_rows(Path(notebooks), Path(data))
     weeks = week_seconds(rows)
     out = []
@@ -139,12 +139,13 @@ def hub_rows(notebooks: str | Path = "notebooks", data: str | Path = "data", stu
             continue
         busiest = max(measured, key=lambda w: weeks[w][mode])
         longest = max(costs, key=lambda c: c["seconds"])
-        peak = max(c["peak_kernel_mb"] for c in costs)
+        peaks = [r[mode]["peak_kernel_mb"] if r[mode] else 0 for r in rows]  # in the schedule's order
+        per_student = max(sum(peaks[k:k + OPEN_NOTEBOOKS]) for k in range(max(1, len(peaks) - OPEN_NOTEBOOKS + 1)))
         for n in students:
             out.append({"budget": mode, "students": n, "week": busiest, "core_minutes": weeks[busiest][mode] / 60,
                         "cores": max(1, -(-int(n * weeks[busiest][mode]) // (lab_minutes * 60))),
                         "longest_at_once_s": longest["seconds"] * max(1.0, n / hub_cores),
-                        "memory_gb": n * OPEN_NOTEBOOKS * peak / 1024, "peak_mb": peak})
+                        "memory_gb": n * per_student / 1024, "student_mb": per_student, "peak_mb": max(peaks)})
     return out
 
 
@@ -156,15 +157,15 @@ def hub_block(notebooks: str | Path = "notebooks", data: str | Path = "data", st
              f"longest notebook, all at once on {hub_cores} cores | memory for the kernels |", "|---|---|---|---|---|---|"]
     for r in hub_rows(notebooks, data, students, hub_cores, lab_minutes):
         lines.append(f"| {r['budget']} | {r['students']} | week {r['week']}: {r['core_minutes']:.1f} | {r['cores']} | "
-                     f"{minutes(r['longest_at_once_s'])} | {r['memory_gb']:.0f} GB ({OPEN_NOTEBOOKS} x {r['peak_mb']} MB) |")
+                     f"{minutes(r['longest_at_once_s'])} | {r['memory_gb']:.0f} GB ({r['student_mb']} MB each) |")
     text = textwrap.fill(
         f"Computed from `data/course/costs.json` ({p['machine']['cpu']}, {p['machine']['cores']} cores) by "
         "`igx_lite.course.schedule.hub_rows` (`make readme` writes this block): a week's core-minutes per student "
         "are its notebooks' measured run times added up (a kernel trains on one thread, so a second of it is a "
         f"core-second); the cores are students x those core-seconds / the {lab_minutes}-minute lab, rounded up; "
         f"all at once, {hub_cores} cores shared by every student's kernel run each students / {hub_cores} times "
-        f"slower; the memory is students x {OPEN_NOTEBOOKS} kernels open each x the largest kernel peak in that "
-        "budget.", width=116, break_on_hyphens=False, break_long_words=False)
+        f"slower; the memory is students x the kernel peaks of the {OPEN_NOTEBOOKS} notebooks in a row that need the "
+        "most together (the one in hand and the one before it, still running).", width=116, break_on_hyphens=False, break_long_words=False)
     return text + "\n\n" + "\n".join(lines)
 
 
