@@ -11,7 +11,14 @@ NBVAL := --nbval-lax --nbval-current-env
 .PHONY: venv test test-fast notebooks readme lab student solutions grade site reproduce bench clean
 STUDENT ?= student
 
-venv: $(STAMP)
+# The JupyterHub test (tests/test_hub.py) needs the hub's proxy, configurable-http-proxy, from npm: installed with
+# `npm ci` from tests/hub/package-lock.json (the exact versions) into .venv/hub-proxy, and only where npm is
+# (without Node.js the test is skipped). Nothing is downloaded when the tests run.
+NPM := $(shell command -v npm 2>/dev/null)
+HUB_PROXY := $(VENV)/hub-proxy/node_modules/.bin/configurable-http-proxy
+NODE_TOOLS := $(if $(NPM),$(HUB_PROXY))
+
+venv: $(STAMP) $(NODE_TOOLS)
 
 $(STAMP): environment.txt pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -19,7 +26,15 @@ $(STAMP): environment.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
-test: $(STAMP)
+# Order-only on the stamp: the virtual environment is made first (a .venv holding only hub-proxy/ would stop
+# `test -d` above from making it).
+$(HUB_PROXY): tests/hub/package.json tests/hub/package-lock.json | $(STAMP)
+	rm -rf $(VENV)/hub-proxy && mkdir -p $(VENV)/hub-proxy
+	cp tests/hub/package.json tests/hub/package-lock.json $(VENV)/hub-proxy/
+	cd $(VENV)/hub-proxy && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+test: $(STAMP) $(NODE_TOOLS)
 	IGX_SMOKE=1 MPLBACKEND=Agg $(BIN)/python -m pytest tests notebooks $(NBVAL)
 
 test-fast: $(STAMP)

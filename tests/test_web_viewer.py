@@ -103,6 +103,10 @@ class Browser:
                 return message.get("result", {})
             self.events.append(message)
 
+    def evaluate(self, expression: str):
+        """What a script evaluates to in the page (a JSON value)."""
+        return self.call("Runtime.evaluate", expression=expression, returnByValue=True)["result"].get("value")
+
     def screenshot(self) -> np.ndarray:
         import matplotlib.image
 
@@ -291,6 +295,49 @@ def fits(browser) -> tuple[float, float]:
     return tuple(browser.call("Runtime.evaluate", returnByValue=True, expression=js)["result"]["value"])
 
 
+LAB_PANEL = "Array.from(window.jupyterapp.shell.widgets('main')).find(w => w.sessionContext)"
+"""JavaScript: the notebook open in JupyterLab (``window.jupyterapp`` needs ``--LabApp.expose_app_in_browser=True``)."""
+
+
+def wait_for_the_kernel(browser, seconds: float = 120) -> None:
+    """Until the notebook open in JupyterLab in ``browser`` has its kernel started and idle."""
+    deadline = time.monotonic() + seconds
+    while True:
+        time.sleep(2)
+        state = browser.evaluate(f"(() => {{ if (!window.jupyterapp) return 'no app'; const w = {LAB_PANEL};"
+                                 " const k = w && w.sessionContext.session && w.sessionContext.session.kernel;"
+                                 " return k ? k.status : 'no kernel'; })()")
+        if state == "idle":
+            return
+        assert time.monotonic() < deadline, f"the notebook's kernel did not start in JupyterLab ({state})"
+
+
+def run_cell(browser, k: int) -> None:
+    """Run cell ``k`` of the notebook open in JupyterLab, as a click on it and Shift+Enter would."""
+    browser.call("Runtime.evaluate", expression=f"{LAB_PANEL}.content.activeCellIndex = {k}; "
+                                                "window.jupyterapp.commands.execute('notebook:run-cell')")
+
+
+LOADED = {"archive cells": 700, "policy cells": 1500}
+"""The fewest pixels of each that show the inline viewer drew the recording's own layout, before its time cursor
+moves (then :data:`ENOUGH`)."""
+
+
+def watch_inline(browser, tmp_path, move_cursor) -> None:
+    """The inline viewer of the training recording, in ``browser``: its stored layout once the recording is in
+    (:data:`LOADED`), then, after ``move_cursor()`` (the cell that moves its time cursor to episode 250), everything in
+    :data:`ENOUGH`; read from screenshots (:func:`wait_for`)."""
+
+    def shown(image):
+        return {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()}
+
+    for stage, wanted in (("layout", LOADED), ("episode 250", {w: n for w, (_, n) in ENOUGH.items()})):
+        wait_for(browser, tmp_path, shown, lambda counts, image: all(counts[w] >= n for w, n in wanted.items()),
+                 lambda counts, image: f"({stage}) the inline viewer shows {counts} pixels, expected at least {wanted}")
+        if stage == "layout":
+            move_cursor()
+
+
 @pytest.mark.skipif(BROWSER is None and not REQUIRED, reason="Chromium is missing (apt-get install chromium; .ci/run installs it)")
 def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
     """A notebook in JupyterLab, in headless Chromium at 1500 x 900, runs ``show_inline`` on the training recording
@@ -306,41 +353,21 @@ def test_the_inline_viewer_shows_the_stored_layout_in_jupyterlab(tmp_path):
     kernel = {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"}
     notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells], metadata={"kernelspec": kernel})
     nbformat.write(notebook, tmp_path / "viewer.ipynb")
-    panel = "Array.from(window.jupyterapp.shell.widgets('main')).find(w => w.sessionContext)"
-
-    def run_cell(k: int) -> None:
-        browser.call("Runtime.evaluate", expression=f"{panel}.content.activeCellIndex = {k}; "
-                                                    "window.jupyterapp.commands.execute('notebook:run-cell')")
-
-    def shown(image):
-        return {what: pixels_of(image, colors) for what, (colors, _) in ENOUGH.items()}
-
     with jupyterlab(tmp_path) as (base, token):
         browser = Browser(tmp_path / "profile")
         try:
             browser.call("Emulation.setDeviceMetricsOverride", width=1500, height=900, deviceScaleFactor=1, mobile=False)
             browser.call("Page.navigate", url=f"{base}/lab/tree/viewer.ipynb?token={token}")
-            deadline = time.monotonic() + 120
-            while True:  # until the notebook's kernel is up
-                time.sleep(2)
-                state = browser.call("Runtime.evaluate", returnByValue=True, expression=(
-                    f"(() => {{ if (!window.jupyterapp) return 'no app'; const w = {panel};"
-                    " const k = w && w.sessionContext.session && w.sessionContext.session.kernel;"
-                    " return k ? k.status : 'no kernel'; })()"))["result"].get("value")
-                if state == "idle":
-                    break
-                assert time.monotonic() < deadline, f"the notebook's kernel did not start in JupyterLab ({state})"
+            wait_for_the_kernel(browser)
             browser.call("Runtime.evaluate", expression="window.jupyterapp.commands.execute('application:toggle-left-area')")
-            run_cell(0)
-            for stage, enough in (("layout", lambda c: c["archive cells"] >= 700 and c["policy cells"] >= 1500),
-                                  ("episode 250", lambda c: all(c[w] >= n for w, (_, n) in ENOUGH.items()))):
-                wait_for(browser, tmp_path, shown, lambda counts, image: enough(counts),
-                         lambda counts, image: f"({stage}) the inline viewer shows {counts} pixels, expected at least "
-                                               f"{ {w: n for w, (_, n) in ENOUGH.items()} }")
-                if stage == "layout":  # the whole cell, its code, output and widget, fits in the notebook's area
-                    cell, notebook = fits(browser)
-                    assert cell <= notebook, f"the viewer's cell is {cell:.0f} px tall; the notebook shows {notebook:.0f}"
-                run_cell(1)  # the time cursor to episode 250, once the recording is in
+            run_cell(browser, 0)
+
+            def fits_then_move_the_cursor():  # the whole cell, its code, output and widget, fits in the notebook's area
+                cell, notebook = fits(browser)
+                assert cell <= notebook, f"the viewer's cell is {cell:.0f} px tall; the notebook shows {notebook:.0f}"
+                run_cell(browser, 1)  # the time cursor to episode 250, once the recording is in
+
+            watch_inline(browser, tmp_path, fits_then_move_the_cursor)
         finally:
             browser.close()
 
