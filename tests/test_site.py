@@ -33,13 +33,6 @@ def site(tmp_path_factory):
     return out
 
 
-class RecordingBrowser(Browser):
-    """The test's browser, with what a page's script evaluates to."""
-
-    def evaluate(self, expression: str):
-        return self.call("Runtime.evaluate", expression=expression, returnByValue=True)["result"].get("value")
-
-
 def pages(site: Path) -> list[Path]:
     """The site's own pages: the index, one per notebook, one per page of docs/ (Sphinx's search and index aside)."""
     return sorted(p for p in site.glob("*.html") if p.name not in ("search.html", "genindex.html"))
@@ -87,7 +80,7 @@ def test_every_internal_link_of_the_site_resolves_to_a_page_and_an_anchor(site):
 
 def test_every_page_renders_with_its_figures_and_math_and_makes_no_request_off_the_machine(site, tmp_path):
     assert BROWSER is not None, "IGX_REQUIRE_BROWSER=1 but Chromium is missing (apt-get install chromium)"
-    browser = RecordingBrowser(tmp_path / "profile")
+    browser = Browser(tmp_path / "profile")
     try:
         browser.call("Network.enable")
         browser.call("Page.enable")
