@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -264,8 +265,9 @@ def test_two_students_see_the_inline_viewer_through_a_jupyterhub_at_its_address_
     course = class_checkout(tmp_path)
     try:
         start = time.monotonic()
-        with jupyterhub(tmp_path, course, mark) as (hub, password):
-            seen = {s: a_students_session(hub, password, s, tmp_path / s) for s in STUDENTS}
+        with jupyterhub(tmp_path, course, mark) as (hub, password), ThreadPoolExecutor(len(STUDENTS)) as pool:
+            sessions = {s: pool.submit(a_students_session, hub, password, s, tmp_path / s) for s in STUDENTS}
+            seen = {s: session.result() for s, session in sessions.items()}  # both at once, as in a class
         print(f"two students through the hub in {time.monotonic() - start:.0f} s")
     finally:
         course.chmod(0o755)
