@@ -206,16 +206,16 @@ def errors(notebook: list[dict]) -> list[str]:
             if o["output_type"] == "error"]
 
 
-def wait_for_output(browser, k: int, seconds: float = 180) -> list[dict]:
-    """Until cell ``k`` of the open notebook has printed something; fails at once with the error of a cell that
-    raised. Returns the notebook's cells."""
+def wait_for_run(browser, k: int, seconds: float = 180) -> list[dict]:
+    """Until cell ``k`` of the open notebook has run (it has an execution count); fails at once with the error of a
+    cell that raised. Returns the notebook's cells."""
     deadline = time.monotonic() + seconds
     while True:
         notebook = cells(browser)
         assert not errors(notebook), errors(notebook)
-        if len(notebook) > k and printed(notebook[k]):
+        if len(notebook) > k and notebook[k].get("execution_count"):
             return notebook
-        assert time.monotonic() < deadline, f"cell {k} printed nothing in {seconds} s"
+        assert time.monotonic() < deadline, f"cell {k} did not run in {seconds} s"
         time.sleep(1)
 
 
@@ -225,8 +225,7 @@ def a_students_session(hub: str, password: str, student: str, folder: Path) -> d
     folder.mkdir()
     browser = Browser(folder / "profile")
     try:
-        # Every request's URL, but no bodies kept: with DevTools' default buffers (100 MB) the widget's 23 MB of inline
-        # assets held the page up, and the viewer stopped on its welcome screen (seen here, twice).
+        # Every request's URL, with no bodies kept for DevTools (the widget's inline assets alone are 23 MB).
         browser.call("Network.enable", maxTotalBufferSize=1_000_000, maxResourceBufferSize=100_000, maxPostDataSize=0)
         browser.call("Page.navigate", url=f"{hub}/hub/login")
         deadline = time.monotonic() + 60
@@ -240,17 +239,20 @@ def a_students_session(hub: str, password: str, student: str, folder: Path) -> d
         browser.evaluate("window.jupyterapp.commands.execute('application:toggle-left-area')")
         n = len(notebook_cells())
         viewer = n - 3  # show_inline; then the time cursor; then the runs folder
-        for k in range(viewer + 1):
+        for k in range(viewer):
             run_cell(browser, k)
-        notebook = wait_for_output(browser, viewer)
+        notebook = wait_for_run(browser, viewer - 1)
         for k in range(FIRST_CELLS):
             assert printed(notebook[k]) == committed_output(k), f"notebook 01's code cell {k} printed otherwise"
-        line = printed(notebook[viewer])
-        assert line.startswith("viewer assets: inline (on a JupyterHub"), line
+        # The viewer cell at the top of the page before it runs, as a student sees the cell they run: a widget
+        # drawn below the page's fold stayed on its welcome screen, 325 pixels wide (seen here, three times).
         browser.evaluate(f"{LAB_PANEL}.content.widgets[{viewer}].node.scrollIntoView()")
+        run_cell(browser, viewer)
+        line = printed(wait_for_run(browser, viewer)[viewer])
+        assert line.startswith("viewer assets: inline (on a JupyterHub"), line
         watch_inline(browser, folder, lambda: run_cell(browser, viewer + 1))
         run_cell(browser, n - 1)
-        runs = printed(wait_for_output(browser, n - 1)[n - 1]).removeprefix("runs folder:").strip()
+        runs = printed(wait_for_run(browser, n - 1)[n - 1]).removeprefix("runs folder:").strip()
         requests = [e["params"]["request"]["url"] if e["method"] == "Network.requestWillBeSent" else e["params"]["url"]
                     for e in browser.events if e.get("method") in ("Network.requestWillBeSent", "Network.webSocketCreated")]
         return {"runs": Path(runs), "requests": requests}
