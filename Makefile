@@ -31,7 +31,7 @@ $(STAMP): environment.txt pyproject.toml
 $(HUB_PROXY): tests/hub/package.json tests/hub/package-lock.json | $(STAMP)
 	rm -rf $(VENV)/hub-proxy && mkdir -p $(VENV)/hub-proxy
 	cp tests/hub/package.json tests/hub/package-lock.json $(VENV)/hub-proxy/
-	cd $(VENV)/hub-proxy && npm ci --no-audit --no-fund --loglevel=error
+	cd $(VENV)/hub-proxy && npm ci --no-audit --no-fund --no-update-notifier --loglevel=error
 	touch $@
 
 test: $(STAMP) $(NODE_TOOLS)
