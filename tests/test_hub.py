@@ -9,7 +9,8 @@ What the test stands up, everything bound to 127.0.0.1 on free ports, its config
 - one headless Chromium per student (``test_web_viewer.Browser``).
 What it checks, for each student:
 - every request the page makes goes to the hub's own address (the browser's network events; ``data:`` and ``blob:``
-  URLs aside), so nothing depends on the browser sharing the kernel's machine;
+  URLs aside, and rerun's check for a newer release of itself, :data:`VERSION_CHECK`), so nothing depends on the
+  browser sharing the kernel's machine;
 - notebook 01's first cells print what the committed notebook shows;
 - the viewer cell's line says its assets are ``inline``, as ``widget_assets`` picks on a JupyterHub, and the recording
   is drawn: its layout, then episode 250 (``test_web_viewer.watch_inline``, the JupyterLab test's pixel checks);
@@ -56,7 +57,7 @@ VERSION_CHECK = "https://api.github.com/repos/rerun-io/rerun/releases/latest"
 ``check_for_updates_on_startup``, which rerun-notebook 0.41's widget gives no way to turn off). Offline it fails
 and the viewer works on; nothing it shows depends on it."""
 SECONDS = 240
-"""How long a student's server may take to start and its notebook's kernel to be ready (about 20 s idle)."""
+"""How long a student's server may take to start and its notebook's kernel to be ready."""
 
 pytestmark = pytest.mark.skipif((BROWSER is None or NODE is None) and not REQUIRED,
                                 reason="Chromium or Node.js is missing (apt-get install chromium nodejs npm; .ci/run "
