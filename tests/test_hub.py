@@ -21,7 +21,6 @@ Chromium or Node.js is missing; with ``IGX_REQUIRE_BROWSER=1`` (``.ci/run``) a m
 """
 
 import contextlib
-import json
 import os
 import secrets
 import shutil
