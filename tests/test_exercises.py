@@ -533,6 +533,16 @@ def _phase_everyone(summaries):
             "contacts_per_1000": np.mean([p["contacts_per_1000"] for p in phases])}
 
 
+def _phase_predators_inside(summaries):
+    return np.mean([np.mean([v for k, v in r["exploration"]["explore"]["inside"].items() if k.startswith("adversary")])
+                    for r in summaries])
+
+
+def _phase_episode_inside(summaries):
+    return np.mean([np.mean([v for k, v in r["exploration"]["episode"]["inside"].items() if k.startswith("adversary")])
+                    for r in summaries])
+
+
 def _library_t(values, confidence):
     from igx_lite.experiments.statistics import t_interval  # imported before the check: still refused
 
@@ -564,6 +574,7 @@ READ_MISTAKES = {
         (lambda s: s["explore_steps"] / s["env_steps"], ("the policy's steps only",)),
         (lambda s: (lambda p: p / (s["env_steps"] + p))(s["episodes"] * s["config"]["goexplore"]["explore_steps"]),
          ("second configuration (experiment 5's runs", "end early")),
+        (lambda s: 100 * s["explore_steps"] / (s["env_steps"] + s["explore_steps"]), ("a percentage",)),
     ],
     "min_rank_p": [
         (lambda a, b: 1 / __import__("math").comb(a + b, a), ("one-sided",)),
@@ -578,6 +589,10 @@ READ_MISTAKES = {
     ],
     "phase_data": [
         (_phase_everyone, ("the prey is in the inside share",)),
+        (lambda s: _phase_everyone(s) | {"inside": _phase_episode_inside(s)}, ("the episodes' inside share",)),
+        (lambda s: _phase_everyone(s) | {"inside": _phase_predators_inside(s),
+                                         "transitions": float(np.sum([r["explore_steps"] for r in s]))},
+         ("not the total",)),
         (lambda s: {"transitions": 0.0}, ("expected a dict with the keys",)),
     ],
     "welch_interval": [

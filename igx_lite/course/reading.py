@@ -460,7 +460,8 @@ def buffer_share_cases(summaries: dict) -> list[Case]:
         hints = [("this divides by the policy's steps only: the share is of everything stored, episodes and phases",
                   explore / env),
                  ("this is what the phases could add at full length: a phase ends early when its driver leaves the "
-                  "arena; count what they stored (explore_steps)", planned / (env + planned))]
+                  "arena; count what they stored (explore_steps)", planned / (env + planned)),
+                 ("this is a percentage: the share is a fraction, between 0 and 1", 100 * explore / (env + explore))]
         cases.append(Case(label, (summary,), explore / (env + explore), hints))
     return cases
 
