@@ -133,6 +133,7 @@ def bwrap_command(connection: dict, connection_fd: int, cwd: Path, home: Path, h
         m.readable(Path(top))
     for name in ETC:
         m.readable(Path("/etc") / name)
+    m.add("--size", str(TMPFS_BYTES), "--tmpfs", "/tmp", kind="tmpfs", perms="1777")  # first: the kit may lie in /tmp
     kit = kit_folders()
     for folder in kit:
         m.readable(folder)
@@ -141,7 +142,7 @@ def bwrap_command(connection: dict, connection_fd: int, cwd: Path, home: Path, h
             m.add("--tmpfs", folder, kind="tmpfs")
     m.add("--proc", "/proc", kind="tmpfs")
     m.add("--dev", "/dev", kind="tmpfs")
-    for folder in (Path("/tmp"), home, cwd):
+    for folder in (home, cwd):
         m.add("--size", str(TMPFS_BYTES), "--tmpfs", folder, kind="tmpfs", perms="1777")
     for notebook in sorted(cwd.glob("*.ipynb")):  # the hidden checks read the submitted notebook
         m.add("--ro-bind", notebook, notebook)
