@@ -48,9 +48,9 @@ PROXY = Path(sys.prefix) / "hub-proxy" / "node_modules" / ".bin" / "configurable
 STUDENTS = ("ada", "bo")
 MARK = "IGX_HUB_TEST_PROCESS"
 """The environment variable that marks every process this test starts (its value is drawn for each run)."""
-FIRST_CELLS = 4
-"""Notebook 01's first code cells run through the hub: its parameters, its imports, a trial call of ``StackedMLP``
-and the check that prints its shapes."""
+FIRST_CELLS = 5
+"""Notebook 01's first code cells run through the hub: its costs, its budget, its imports, a trial call of
+``StackedMLP`` and the check that prints its shapes."""
 VERSION_CHECK = "https://api.github.com/repos/rerun-io/rerun/releases/latest"
 """The one request of the page that leaves the hub: rerun's viewer asks for its latest release at start-up (its own
 ``check_for_updates_on_startup``, which rerun-notebook 0.41's widget gives no way to turn off). Offline it fails
@@ -72,7 +72,7 @@ def notebook_cells() -> list[str]:
     viewer = [c.source for c in nbformat.read(ROOT / "notebooks" / "03_go_explore.ipynb", as_version=4).cells
               if c.cell_type == "code" and "SHOW_VIEWER" in c.source]
     assert len(viewer) == 2 and "show_inline(" in viewer[0] and "set_time_ctrl" in viewer[1], viewer
-    names = 'DATA = ROOT / "data" / "default"  # as notebook 03 names it'
+    names = 'import os\n\nDATA = ROOT / "data" / "default"  # as notebook 03 names them'
     runs = ("folder = runs_folder()  # the class's checkout is not the student's: a folder in their own home\n"
             "folder.mkdir(parents=True, exist_ok=True)\n"
             "(folder / 'mine.txt').write_text(os.environ['JUPYTERHUB_USER'])\n"
