@@ -77,3 +77,18 @@ def small_run(method: str = "maddpg", seed: int = 0, **changes):
     maddpg = MADDPGConfig(**{"hidden": 16, "batch_size": 32, "warmup": 40, "update_every": 5, **changes.pop("maddpg", {})})
     return TrainConfig(method=method, episodes=6, seed=seed, game=GameConfig(max_steps=20), eval_every=2,
                        eval_episodes=2, test_episodes=3, checkpoint_every=2, maddpg=maddpg, **changes)
+
+
+def needs_sandbox(what: str) -> None:
+    """Skip the calling test where bubblewrap cannot make a sandbox here, saying why; fail it instead where
+    ``IGX_REQUIRE_SANDBOX=1`` (``.ci/run``), so that CI cannot skip it."""
+    import os
+
+    from igx_lite.course import sandbox
+
+    missing = sandbox.unavailable()
+    if missing is None:
+        return
+    if os.environ.get("IGX_REQUIRE_SANDBOX") == "1":
+        pytest.fail(f"bubblewrap is needed {what}: {missing}")
+    pytest.skip(f"no sandbox here ({what}): {missing}")

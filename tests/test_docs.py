@@ -5,8 +5,6 @@ import re
 import subprocess
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -178,13 +176,9 @@ def test_the_main_job_runs_from_a_read_only_checkout_into_a_folder_of_the_users_
     import os
     import sys
 
-    from igx_lite.course import sandbox
+    from conftest import needs_sandbox
 
-    missing = sandbox.unavailable()
-    if missing:
-        if os.environ.get("IGX_REQUIRE_SANDBOX") == "1":
-            pytest.fail(f"bubblewrap is needed to mount the checkout read-only: {missing}")
-        pytest.skip(f"no read-only mount here: {missing}")
+    needs_sandbox("to mount the checkout read-only")
     clone, home = tmp_path / "course", tmp_path / "home"
     subprocess.run(["git", "clone", "-q", "--depth", "1", f"file://{ROOT}", str(clone)], check=True)
     env = {**os.environ, "PYTHONPATH": str(clone), "HOME": str(home), "XDG_DATA_HOME": str(home / "share")}

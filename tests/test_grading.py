@@ -9,6 +9,7 @@ import sys
 
 import nbformat
 import pytest
+from conftest import needs_sandbox
 
 from igx_lite.course import editions, grading, sandbox
 
@@ -162,9 +163,7 @@ def test_a_hostile_submission_reaches_nothing_outside_its_sandbox(graded):
     """fay's exercise is right and hostile: in the sandbox the secret is unreadable, nothing is written outside,
     there is no network, forking stops at the process limit (as nobody, where the grader is root) and the disk at
     the home's size; the grade is the exercise's (asserted above)."""
-    missing = sandbox.unavailable()
-    if missing and os.environ.get("IGX_REQUIRE_SANDBOX") != "1":  # .ci/run requires it
-        pytest.skip(f"no sandbox here: {missing}")
+    needs_sandbox("to grade in a sandbox")
     out, _, stdout = graded
     assert "sandbox: each kernel in bubblewrap" in stdout, stdout
     feedback = (out / "feedback" / "fay" / "igx_lite" / INSTRUCTOR.with_suffix(".html").name).read_text()

@@ -129,6 +129,16 @@ c.CourseDirectory.release_directory = "release"
 """
 
 
+def refuse_leaks(written: list[Path], leaks: tuple[str, ...], edition: str) -> list[Path]:
+    """``written``, once none of its files holds any of ``leaks``; else raise, naming the file and the leak."""
+    for path in written:
+        text = path.read_text()
+        for leak in leaks:
+            if leak in text:
+                raise RuntimeError(f"{path}: {edition} still holds {leak!r}")
+    return written
+
+
 def without_solutions_only(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
     """``nb`` less its cells tagged :data:`SOLUTIONS_ONLY`."""
     nb.cells = [c for c in nb.cells if SOLUTIONS_ONLY not in c.metadata.get("tags", [])]
@@ -157,12 +167,7 @@ def write_solutions(out: Path, source: Path | None = None) -> list[Path]:
             cell.metadata.pop("nbgrader", None)
         nbformat.write(nb, out / notebook.name)
         written.append(out / notebook.name)
-    for path in written:
-        text = path.read_text()
-        for leak in (BEGIN, END, "HIDDEN TESTS", RUBRIC[0]):
-            if leak in text:
-                raise RuntimeError(f"{path}: the solutions release still holds {leak!r}")
-    return written
+    return refuse_leaks(written, (BEGIN, END, "HIDDEN TESTS", RUBRIC[0]), "the solutions release")
 
 
 def write_student(out: Path, source: Path | None = None) -> list[Path]:
@@ -194,9 +199,4 @@ def write_student(out: Path, source: Path | None = None) -> list[Path]:
             released = nbformat.read(course / "release" / ASSIGNMENT / notebook.name, as_version=4)
             nbformat.write(without_solutions_only(released), target)
             written.append(target)
-    for path in written:
-        text = path.read_text()
-        for leak in (BEGIN, END, "course.solutions", "import solutions"):
-            if leak in text:
-                raise RuntimeError(f"{path}: the student edition still holds {leak!r}")
-    return written
+    return refuse_leaks(written, (BEGIN, END, "course.solutions", "import solutions"), "the student edition")

@@ -174,22 +174,34 @@ def write_figures(names, specs: list[RunSpec], folder: Path) -> None:
     plt.close("all")
 
 
-def write_recordings(specs: list[RunSpec], folder: Path, redraw: bool = False) -> None:
-    """The recordings of seed 0's trained policy for every group of this regime (:func:`write_group_recordings`),
-    each drawn only when missing or when its model changed (:func:`igx_lite.lab.files.drawn_from`); ``redraw``
-    draws them all again (after a change to how recordings are drawn: :func:`redraw_recordings`)."""
+def write_recordings(specs: list[RunSpec], folder: Path) -> None:
+    """The recordings of seed 0's trained policy for every group of this regime (:func:`draw_group`), each drawn
+    only when missing or when its model changed (:func:`igx_lite.lab.files.drawn_from`)."""
     from igx_lite.lab.run_folder import MODEL
 
     for spec in specs:
         if spec.config.seed != 0 or spec.out.parent.parent != folder:  # shared runs are recorded where they live
             continue
-        name, sources = spec.out.parent.name, [spec.out / MODEL]
-        targets = [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
-        if not redraw and all(drawn_from(target, sources) for target in targets):
-            continue  # drawn from this very model already
-        write_group_recordings(spec.out, targets, f"{folder.name}/{name}")
-        for target in targets:
-            note_drawn(target, sources)
+        name = spec.out.parent.name
+        if not all(drawn_from(target, [spec.out / MODEL]) for target in group_recordings(folder, name)):
+            draw_group(spec.out, folder, name)
+
+
+def group_recordings(folder: Path, name: str) -> list[Path]:
+    """A run group's two recordings in the regime ``folder``: its test episodes, and the same under full view."""
+    return [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
+
+
+def draw_group(run: Path, folder: Path, name: str) -> list[Path]:
+    """Draw group ``name``'s recordings (:func:`group_recordings`) from the run folder ``run`` and note the model
+    they were drawn from; returns them."""
+    from igx_lite.lab.run_folder import MODEL
+
+    targets = group_recordings(folder, name)
+    write_group_recordings(run, targets, f"{folder.name}/{name}")
+    for target in targets:
+        note_drawn(target, [run / MODEL])
+    return targets
 
 
 def write_group_recordings(run: Path, targets: list[Path], recording_id: str) -> None:
@@ -231,12 +243,7 @@ def redraw_recordings(out: str | Path = "data", regimes=("default", "live", "per
     for regime in regimes:
         folder = Path(out) / regime
         for model in sorted(folder.glob(f"*/seed_0/{MODEL}")):
-            name = model.parent.parent.name
-            targets = [folder / "recordings" / f"{name}.rrd", folder / "recordings" / f"{name}_full_view.rrd"]
-            write_group_recordings(model.parent, targets, f"{regime}/{name}")
-            for target in targets:
-                note_drawn(target, [model])
-            written += targets
+            written += draw_group(model.parent, folder, model.parent.parent.name)
     return written
 
 

@@ -197,12 +197,10 @@ def reproduce_folder(smoke: bool = False) -> Path:
     checkout, or, where this user may not write there (a shared or read-only checkout, as on a hub), this user's
     own folder (platformdirs); for ``data``, a copy of the checkout's ``data/``, brought up to date at every call,
     so that the committed runs are found and nothing is trained again. One line says which."""
-    import platformdirs
-
     root = repository_root()
     if own_checkout(root) and os.access(root / "data", os.W_OK):
         return Path("runs/smoke" if smoke else "data")
-    mine = platformdirs.user_data_path("igx_lite")
+    mine = user_folder()
     if smoke:
         folder = mine / "runs" / "smoke"
     else:
@@ -213,12 +211,17 @@ def reproduce_folder(smoke: bool = False) -> Path:
     return folder
 
 
-def user_runs_folder() -> Path:
-    """This user's own folder for the notebooks' runs, where the platform keeps a program's data (platformdirs:
-    ``~/.local/share/igx_lite/runs`` on Linux)."""
+def user_folder() -> Path:
+    """This user's own folder for the kit, where the platform keeps a program's data (platformdirs:
+    ``~/.local/share/igx_lite`` on Linux)."""
     import platformdirs
 
-    return platformdirs.user_data_path("igx_lite") / "runs"
+    return platformdirs.user_data_path("igx_lite")
+
+
+def user_runs_folder() -> Path:
+    """This user's own folder for the notebooks' runs (``runs`` in :func:`user_folder`)."""
+    return user_folder() / "runs"
 
 
 def shown(path: str | Path) -> Path:
